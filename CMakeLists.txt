@@ -1,0 +1,63 @@
+cmake_minimum_required(VERSION 3.20)
+project(pivot VERSION 0.1.0 DESCRIPTION "Homography-based visual servoing with a remote centre of motion" LANGUAGES C CXX)
+
+set(CMAKE_CXX_STANDARD 20)
+set(CMAKE_CXX_STANDARD_REQUIRED ON)
+set(CMAKE_CXX_EXTENSIONS OFF)
+set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
+if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
+  set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)
+endif()
+
+option(PIVOT_BUILD_TESTS "Build the GoogleTest suites" ON)
+option(PIVOT_BUILD_SIM "Build the MuJoCo simulator layer" ON)
+option(PIVOT_BUILD_GUI "Build the browser GUI server" ON)
+option(PIVOT_BUILD_BENCH "Build the Google Benchmark programs" ON)
+option(PIVOT_BUILD_EXAMPLES "Build the examples" ON)
+option(PIVOT_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
+option(PIVOT_WERROR "Treat warnings as errors" OFF)
+
+# Warnings apply to pivot's own targets only (through pivot_options).
+add_library(pivot_options INTERFACE)
+target_compile_options(pivot_options INTERFACE -Wall -Wextra -Wpedantic $<$<BOOL:${PIVOT_WERROR}>:-Werror>)
+if(PIVOT_SANITIZE)
+  set(PIVOT_SANITIZER_FLAGS -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer)
+  add_compile_options(${PIVOT_SANITIZER_FLAGS})
+  add_link_options(${PIVOT_SANITIZER_FLAGS})
+endif()
+
+find_package(Eigen3 3.3 REQUIRED NO_MODULE)
+find_package(orocos_kdl REQUIRED)
+find_package(urdfdom REQUIRED)
+find_package(CLI11 REQUIRED CONFIG)
+find_package(nlohmann_json 3 REQUIRED)
+find_package(spdlog REQUIRED)
+find_package(Threads REQUIRED)
+
+set(PIVOT_MODELS_SOURCE_DIR "${PROJECT_SOURCE_DIR}/models")
+
+# Layers, top to bottom (ARCHITECTURE.md): each uses only the layers before it.
+foreach(layer robot control vision servo)
+  if(EXISTS "${PROJECT_SOURCE_DIR}/src/${layer}/CMakeLists.txt")
+    add_subdirectory(src/${layer})
+  endif()
+endforeach()
+if(PIVOT_BUILD_SIM AND EXISTS "${PROJECT_SOURCE_DIR}/src/sim/CMakeLists.txt")
+  add_subdirectory(src/sim)
+endif()
+
+add_subdirectory(apps)
+
+if(PIVOT_BUILD_TESTS)
+  enable_testing()
+  add_subdirectory(test)
+endif()
+if(PIVOT_BUILD_BENCH)
+  add_subdirectory(bench)
+endif()
+if(PIVOT_BUILD_EXAMPLES)
+  add_subdirectory(examples)
+endif()
+
+include(GNUInstallDirs)
+install(DIRECTORY models/ DESTINATION ${CMAKE_INSTALL_DATADIR}/pivot/models)

@@ -1,0 +1,13 @@
+find_package(benchmark REQUIRED)
+# Every bench_*.cpp is one benchmark program; those of a layer that is not built are skipped.
+file(GLOB bench_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/bench_*.cpp")
+foreach(source ${bench_sources})
+  get_filename_component(name ${source} NAME_WE)
+  string(REGEX REPLACE "^bench_([a-z]+).*" "\\1" layer ${name})
+  if(NOT TARGET pivot::${layer})
+    continue()
+  endif()
+  add_executable(${name} ${source})
+  target_link_libraries(${name} PRIVATE pivot_options benchmark::benchmark pivot::${layer})
+  target_compile_definitions(${name} PRIVATE PIVOT_BENCH_DATA_DEFAULT="${PROJECT_SOURCE_DIR}/../shared/data")
+endforeach()

@@ -1,0 +1,85 @@
+#pragma once
+/// @file
+/// The immutable robot description: the kinematic chain from a base link to a tip link of a URDF,
+/// with joint names and limits. Built once (it may allocate and throw); used read-only by the
+/// allocation-free kinematics in kinematics.hpp.
+
+#include <Eigen/Core>
+#include <kdl/chain.hpp>
+
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace pivot::robot {
+
+/// Thrown when a robot description cannot be built: missing file, malformed XML, unknown link,
+/// a chain that does not connect, an unsupported joint type. The message says which.
+class ModelError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// Limits of one actuated joint, SI units (rad or m, rad/s or m/s).
+struct JointLimits {
+  double position_lower;
+  double position_upper;
+  double velocity;
+};
+
+/// Index of a link on the chain: 0 is the base link, k the child link of the k-th URDF joint
+/// (fixed joints included) walking from base to tip.
+using LinkId = int;
+
+class RobotModel {
+ public:
+  /// Parses the URDF file at @p urdf_path and extracts the chain @p base_link → @p tip_link.
+  /// @throws ModelError on any failure, with a message naming the file, link or joint at fault.
+  static RobotModel fromUrdfFile(const std::string& urdf_path, const std::string& base_link,
+                                 const std::string& tip_link);
+  /// As fromUrdfFile, from XML text; @p source_name is used in error messages.
+  static RobotModel fromUrdfString(const std::string& urdf_xml, const std::string& base_link,
+                                   const std::string& tip_link,
+                                   const std::string& source_name = "<string>");
+
+  /// Number of actuated joints (revolute, continuous or prismatic) on the chain.
+  int nq() const { return static_cast<int>(joint_names_.size()); }
+  /// Number of links on the chain, base included.
+  int numLinks() const { return static_cast<int>(link_names_.size()); }
+
+  const std::string& robotName() const { return robot_name_; }
+  const std::string& baseLink() const { return link_names_.front(); }
+  const std::string& tipLink() const { return link_names_.back(); }
+  const std::vector<std::string>& jointNames() const { return joint_names_; }
+  const std::vector<std::string>& linkNames() const { return link_names_; }
+  const std::vector<JointLimits>& jointLimits() const { return limits_; }
+
+  /// Position limits and velocity limits as vectors of size nq (rad, rad/s).
+  const Eigen::VectorXd& positionLower() const { return q_lower_; }
+  const Eigen::VectorXd& positionUpper() const { return q_upper_; }
+  const Eigen::VectorXd& velocityLimit() const { return qd_max_; }
+
+  /// The link's id on the chain, or nullopt when the chain does not contain it.
+  std::optional<LinkId> findLink(const std::string& link_name) const;
+  /// The link's id on the chain. @throws ModelError when the chain does not contain it.
+  LinkId linkId(const std::string& link_name) const;
+
+  /// The KDL chain (one segment per URDF joint from base to tip, fixed joints included).
+  const KDL::Chain& chain() const { return chain_; }
+  /// For each chain segment, the index of its actuated joint in q, or -1 for a fixed joint.
+  const std::vector<int>& segmentJointIndex() const { return segment_joint_; }
+
+ private:
+  RobotModel() = default;
+
+  std::string robot_name_;
+  KDL::Chain chain_;
+  std::vector<std::string> link_names_;
+  std::vector<std::string> joint_names_;
+  std::vector<JointLimits> limits_;
+  std::vector<int> segment_joint_;
+  Eigen::VectorXd q_lower_, q_upper_, qd_max_;
+};
+
+}  // namespace pivot::robot

@@ -1,0 +1,61 @@
+#pragma once
+/// @file
+/// The ports that a real arm, a real camera and the simulator implement (ARCHITECTURE.md, servo layer).
+/// Nothing above the servo layer knows who implements them.
+
+#include <Eigen/Core>
+#include <opencv2/core/mat.hpp>
+
+#include <cstdint>
+#include <string>
+
+namespace pivot::servo {
+
+/// Joint state of the arm at one instant.
+struct JointState {
+  double time_s = 0.0;          ///< on the clock of the implementation (simulated or wall-clock)
+  Eigen::VectorXd position;     ///< rad
+  Eigen::VectorXd velocity;     ///< rad/s (may be estimated)
+  bool valid = false;
+};
+
+/// The arm: read joint state, command joint positions (KUKA FRI position mode).
+class RobotInterface {
+ public:
+  virtual ~RobotInterface() = default;
+  /// The latest joint state; `valid` false when none is available (e.g. link lost).
+  virtual JointState readJointState() = 0;
+  /// Commands the next joint positions (rad). Returns false when the command is refused (wrong size,
+  /// non-finite, outside the limits); a refused command leaves the arm holding its position.
+  virtual bool commandJointPositions(const Eigen::VectorXd& q_command) = 0;
+  /// Number of joints.
+  virtual int numJoints() const = 0;
+};
+
+/// One camera frame.
+struct Frame {
+  cv::Mat image;            ///< BGR, 8 bit, as the camera gives it (raw endoscope frame)
+  double time_s = 0.0;      ///< capture time, same clock as the robot
+  std::uint64_t sequence = 0; ///< increases by one per new frame; equal sequence = same frame
+};
+
+/// A camera: frames with their time.
+class CameraSource {
+ public:
+  virtual ~CameraSource() = default;
+  /// The newest frame; returns false when no frame is available (e.g. signal lost).
+  virtual bool latestFrame(Frame& frame) = 0;
+  /// Camera name (for logs).
+  virtual std::string name() const = 0;
+};
+
+/// The time base of the control loop: simulated time in the simulator, wall clock on a real robot.
+class Clock {
+ public:
+  virtual ~Clock() = default;
+  virtual double now() const = 0;
+  /// Waits until @p time_s on this clock (the simulator advances its physics instead of sleeping).
+  virtual void sleepUntil(double time_s) = 0;
+};
+
+}  // namespace pivot::servo

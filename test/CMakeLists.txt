@@ -1,0 +1,47 @@
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+# Shared test support: the finite-difference Jacobian harness, test-data lookup, allocation counting.
+add_library(pivot_test_support INTERFACE)
+target_include_directories(pivot_test_support INTERFACE ${CMAKE_CURRENT_SOURCE_DIR}/support)
+target_link_libraries(pivot_test_support INTERFACE GTest::gtest Eigen3::Eigen pivot_options)
+target_compile_definitions(pivot_test_support INTERFACE
+  PIVOT_TEST_DATA_DEFAULT="${PROJECT_SOURCE_DIR}/../shared/data"
+  PIVOT_TEST_MODELS_DIR="${PIVOT_MODELS_SOURCE_DIR}")
+
+# Counts every heap allocation (malloc family); link only into allocation tests.
+add_library(pivot_alloc_counter OBJECT support/alloc_counter.cpp)
+target_link_libraries(pivot_alloc_counter PRIVATE pivot_options)
+
+# pivot_add_test(NAME name SOURCES ... LIBS ... [LABELS unit|integration ...] [ALLOC])
+# `unit` tests also run under the sanitizers; `integration` tests (closed loops, rendering) only in the
+# normal build.
+function(pivot_add_test)
+  cmake_parse_arguments(T "ALLOC" "NAME;TIMEOUT" "SOURCES;LIBS;LABELS" ${ARGN})
+  add_executable(${T_NAME} ${T_SOURCES})
+  target_link_libraries(${T_NAME} PRIVATE pivot_test_support GTest::gtest_main ${T_LIBS})
+  if(T_ALLOC)
+    target_sources(${T_NAME} PRIVATE $<TARGET_OBJECTS:pivot_alloc_counter>)
+  endif()
+  if(NOT T_LABELS)
+    set(T_LABELS unit)
+  endif()
+  if(NOT T_TIMEOUT)
+    set(T_TIMEOUT 600)
+  endif()
+  gtest_discover_tests(${T_NAME} DISCOVERY_MODE PRE_TEST DISCOVERY_TIMEOUT 60
+    PROPERTIES LABELS "${T_LABELS}" TIMEOUT ${T_TIMEOUT}
+    ENVIRONMENT "PIVOT_MODELS_DIR=${PIVOT_MODELS_SOURCE_DIR}")
+endfunction()
+
+foreach(layer robot control vision servo sim gui apps)
+  if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${layer}/CMakeLists.txt")
+    if(layer STREQUAL "sim" AND NOT TARGET pivot::sim)
+      continue()
+    endif()
+    if(layer STREQUAL "gui" AND (NOT PIVOT_BUILD_GUI OR NOT TARGET pivot::sim))
+      continue()
+    endif()
+    add_subdirectory(${layer})
+  endif()
+endforeach()

@@ -1,0 +1,21 @@
+#pragma once
+// Counts heap allocations (every malloc-family call, which includes operator new and Eigen's allocator).
+// Only test executables built with pivot_add_test(... ALLOC) have the counting allocator.
+#include <cstddef>
+
+namespace pivot::test {
+
+/// Number of heap allocations since program start, over all threads.
+std::size_t allocationCount();
+
+/// Allocations made while the guard was alive: `AllocationGuard g; work(); EXPECT_EQ(g.count(), 0u);`
+class AllocationGuard {
+ public:
+  AllocationGuard() : start_(allocationCount()) {}
+  std::size_t count() const { return allocationCount() - start_; }
+
+ private:
+  std::size_t start_;
+};
+
+}  // namespace pivot::test
