@@ -1,0 +1,163 @@
+#pragma once
+/// @file
+/// The servo session: the surgeon's workflow of the paper (§Processing Pipeline) as a state machine.
+///
+///   idle ──(twist)──▶ manual ──(execute)──▶ servoing ──▶ converged
+///     ▲                  ▲                      │ ├──▶ aborted (reason)   e.g. cancel, homography lost 3 s
+///     └──────────────────┴──────────────────────┘ └──▶ fault (reason)     RCM deviation past bound, bad joint state
+///
+/// Threads: processFrame() (camera rate, heavy vision) and controlStep() (control rate, 200 Hz) may run
+/// on different threads; every public method is thread-safe. controlStep() never waits for vision.
+///
+/// Usage (simulated or real):
+///   ServoSession session(model, scope, camera_model, params);
+///   session.initialiseRcm(robot.readJointState());            // trocar := tip, λ = 1 (paper protocol)
+///   session.setManualTwist(twist_camera);                     // drive, insert, look around
+///   session.capture(frame);                                   // vertex 0 = root, then more views
+///   session.execute(target_id);                               // Dijkstra path, servo along it
+///   loop: session.processFrame(camera.latest()); cmd = session.controlStep(robot.readJointState());
+///         robot.commandJointPositions(cmd.q_command);
+
+#include <pivot/control/rcm_controller.hpp>
+#include <pivot/robot/endoscope.hpp>
+#include <pivot/servo/ports.hpp>
+#include <pivot/servo/view_graph.hpp>
+#include <pivot/vision/camera_model.hpp>
+#include <pivot/vision/homography.hpp>
+#include <pivot/vision/preprocess.hpp>
+
+#include <Eigen/Core>
+
+#include <memory>
+#include <string>
+#include <vector>
+
+namespace pivot::servo {
+
+using Vector6d = Eigen::Matrix<double, 6, 1>;
+
+enum class SessionState { Idle, Manual, Servoing, Converged, Aborted, Fault };
+const char* toString(SessionState state);
+
+/// Why a session stopped (aborted or fault) or why a request was refused.
+enum class Reason {
+  None = 0,
+  Cancelled,              ///< cancel() / STOP
+  HomographyLost,         ///< no valid homography for abort_after_s
+  FramesLost,             ///< no new camera frame for abort_after_s
+  RcmDeviation,           ///< RCM deviation past its bound → fault
+  InvalidJointState,      ///< NaN/Inf/invalid joint state → fault
+  ControllerRefused,      ///< the controller refused a step (predicted RCM or task error past bound)
+  UnknownVertex,          ///< goal names a vertex that does not exist
+  NoPath,                 ///< no path from the current vertex to the goal
+  NoCurrentVertex,        ///< nothing captured yet / current vertex unknown
+  RcmNotInitialised,      ///< initialiseRcm() not called
+  FaultActive,            ///< a fault must be cleared first
+  InvalidRequest,         ///< malformed input (non-finite twist, empty frame, …)
+  PreprocessingFailed,    ///< capture refused: no field-of-view circle / bad frame
+};
+/// The reason in words, for logs and the GUI.
+const char* describe(Reason reason);
+
+/// A snapshot for feedback (GUI, logs, metrics).
+struct Feedback {
+  SessionState state = SessionState::Idle;
+  Reason reason = Reason::None;
+  int current_vertex = -1;
+  int target_vertex = -1;
+  std::vector<int> path;      ///< remaining path, path[path_index] is the vertex being servoed to
+  int path_index = 0;
+  double mpd_px = -1.0;       ///< latest MPD to the next vertex; −1 when none
+  int inliers = 0;
+  bool homography_valid = false;
+  Vector6d task_error = Vector6d::Zero();      ///< filtered e_t' = [e_v; e_ω], camera frame
+  double rcm_deviation_m = 0.0;                ///< ‖x_trocar − x_RCM‖ at the last control step
+  double lambda = 1.0;
+  double time_s = 0.0;
+  bool rcm_initialised = false;
+};
+
+/// Result of a request (capture, execute, twist): accepted, or refused with a reason; a refused request
+/// changes nothing.
+struct Response {
+  bool accepted = false;
+  Reason reason = Reason::None;
+  int vertex = -1;  ///< capture: the new vertex id
+  explicit operator bool() const { return accepted; }
+};
+
+/// What the control step asks of the arm.
+struct ControlCommand {
+  Eigen::VectorXd q_command;   ///< next joint positions (= measured q when holding still)
+  Eigen::VectorXd qd_command;  ///< commanded joint velocity (exactly zero when holding still)
+  bool moving = false;
+};
+
+/// Every parameter of the session, named as in the paper where it has one. Defaults are the paper's.
+struct SessionParams {
+  control::RcmControllerParams controller;   ///< gains, damping, bounds (eq. pid)
+  vision::PreprocessParams preprocess;       ///< undistort → circle → crop → rescale (§Processing Pipeline)
+  vision::HomographyParams homography;       ///< detector, ratio test, robust estimation
+  int moving_average_length = 10;            ///< task-error filter, frames (paper: 10)
+  double mpd_intermediate_px = 5.0;          ///< early convergence at intermediate vertices (paper: 5 px)
+  double mpd_final_px = 1.5;                 ///< final convergence (paper: 1.5 px)
+  double hold_after_s = 0.5;                 ///< no valid homography this long → hold still
+  double abort_after_s = 3.0;                ///< … this long → abort
+  double rcm_fault_bound_m = 0.005;          ///< measured RCM deviation past this → fault
+  int edge_min_inliers = 25;                 ///< a homography with this many inliers links two views
+  double manual_twist_timeout_s = 0.2;       ///< dead-man: a manual twist not refreshed this long → zero
+};
+
+class ServoSession {
+ public:
+  /// @param model   chain world → optical frame of @p scope (the controller's robot)
+  /// @param camera  the endoscope camera's calibration (raw frames are undistorted with it)
+  ServoSession(const robot::RobotModel& model, const robot::EndoscopeLinks& scope,
+               const vision::CameraModel& camera, const SessionParams& params = {});
+  ~ServoSession();
+  ServoSession(const ServoSession&) = delete;
+  ServoSession& operator=(const ServoSession&) = delete;
+
+  /// The paper's protocol: the trocar is where the scope tip is now, λ = 1.
+  Response initialiseRcm(const JointState& state);
+
+  /// Teleoperation twist [v; ω] in the camera frame; only the 4 controllable DOF of the projection are
+  /// used. Enters manual (from idle, manual, converged, aborted); refused while servoing or in fault.
+  /// Must be refreshed within manual_twist_timeout_s or the motion stops (dead-man).
+  Response setManualTwist(const Vector6d& twist_camera, double time_s);
+
+  /// Processes @p frame and stores it as a new vertex, linked to the current vertex and to every view it
+  /// has a valid homography with. The new vertex becomes current.
+  Response capture(const Frame& frame, const JointState& state);
+
+  /// Servo along the shortest path from the current vertex to @p target.
+  Response execute(int target);
+
+  /// Stops: velocity zero from the next control step, state aborted (reason Cancelled) if servoing,
+  /// idle if manual.
+  void cancel();
+
+  /// Clears a fault once the cause is gone (operator acknowledgement). Returns false if still faulty.
+  bool clearFault();
+
+  /// Camera-rate work: homography from the live image to the next vertex, task error, filter, convergence.
+  void processFrame(const Frame& frame);
+
+  /// Control-rate work: one controller step on the latest task error (or manual twist), watchdogs.
+  /// Holding still (idle, converged, aborted, fault, watchdog hold) returns q_command = measured q and
+  /// qd_command = 0.
+  ControlCommand controlStep(const JointState& state);
+
+  Feedback feedback() const;
+  /// The view graph (thread-safe copy of what the GUI needs is available through it).
+  const ViewGraph& graph() const;
+  /// Replaces the graph (e.g. loaded from disk); refused while servoing. The current vertex becomes −1.
+  Response replaceGraph(ViewGraph graph);
+  const SessionParams& params() const;
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace pivot::servo

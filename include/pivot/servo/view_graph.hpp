@@ -1,0 +1,77 @@
+#pragma once
+/// @file
+/// The graph of stored views (paper Fig. pipe): a vertex per captured view, edges between views that can
+/// be related by one homography, Dijkstra at constant edge cost (Boost.Graph). Saved as a folder of PNGs
+/// plus graph.json, written atomically.
+
+#include <pivot/vision/homography.hpp>
+
+#include <Eigen/Core>
+#include <Eigen/Geometry>
+#include <opencv2/core.hpp>
+
+#include <memory>
+#include <optional>
+#include <stdexcept>
+#include <string>
+#include <vector>
+
+namespace pivot::servo {
+
+/// Thrown by load/save with a message saying what is wrong (the graph on disk is never half-written).
+class GraphError : public std::runtime_error {
+ public:
+  using std::runtime_error::runtime_error;
+};
+
+/// One stored view.
+struct View {
+  int id = -1;
+  cv::Mat image;                  ///< processed BGR image (working size, e.g. 320×240)
+  Eigen::Matrix3d K = Eigen::Matrix3d::Identity();  ///< K′ of the processed image
+  vision::ViewFeatures features;  ///< cached for homography estimation (recomputed on load)
+  Eigen::VectorXd joint_positions;  ///< q at capture (rad)
+  double capture_time_s = 0.0;
+  /// Evaluation only (simulator ground truth): camera pose in the world and relative to the phantom.
+  std::optional<Eigen::Isometry3d> ground_truth_camera_world;
+  std::optional<Eigen::Isometry3d> ground_truth_camera_phantom;
+};
+
+struct Edge {
+  int a = -1, b = -1;
+  int inliers = 0;  ///< 0 for an edge added by capture order only
+};
+
+class ViewGraph {
+ public:
+  ViewGraph();
+  ~ViewGraph();
+  ViewGraph(const ViewGraph&);
+  ViewGraph& operator=(const ViewGraph&);
+  ViewGraph(ViewGraph&&) noexcept;
+  ViewGraph& operator=(ViewGraph&&) noexcept;
+
+  /// Adds a view; its id is assigned (0, 1, 2, …) and returned.
+  int addView(View view);
+  /// Adds an undirected edge; false if a vertex does not exist, a == b, or the edge exists.
+  bool addEdge(int a, int b, int inliers = 0);
+  bool hasView(int id) const;
+  bool hasEdge(int a, int b) const;
+  const View& view(int id) const;   ///< @throws GraphError for an unknown id
+  int numViews() const;
+  std::vector<Edge> edges() const;
+  /// Dijkstra, constant edge cost: the vertices from @p from to @p to inclusive; empty if no path.
+  std::vector<int> shortestPath(int from, int to) const;
+
+  /// Writes DIR/view_NNN.png + DIR/graph.json into a temporary folder, then renames it over @p dir.
+  void save(const std::string& dir) const;
+  /// Loads a graph saved by save(); refuses (GraphError) a corrupt or incomplete folder.
+  /// Features are recomputed with @p estimator.
+  static ViewGraph load(const std::string& dir, const vision::HomographyEstimator& estimator);
+
+ private:
+  struct Impl;
+  std::unique_ptr<Impl> impl_;
+};
+
+}  // namespace pivot::servo
