@@ -29,6 +29,7 @@
 #include <Eigen/Core>
 
 #include <memory>
+#include <utility>
 #include <string>
 #include <vector>
 
@@ -106,6 +107,8 @@ struct SessionParams {
   double rcm_fault_bound_m = 0.005;          ///< measured RCM deviation past this → fault
   int edge_min_inliers = 25;                 ///< a homography with this many inliers links two views
   double manual_twist_timeout_s = 0.2;       ///< dead-man: a manual twist not refreshed this long → zero
+  int final_confirm_frames = 5;              ///< consecutive frames below mpd_final_px to converge
+  double refused_steps_abort_s = 0.5;        ///< controller refusing every step this long → abort
 };
 
 class ServoSession {
@@ -129,6 +132,9 @@ class ServoSession {
   /// Processes @p frame and stores it as a new vertex, linked to the current vertex and to every view it
   /// has a valid homography with. The new vertex becomes current.
   Response capture(const Frame& frame, const JointState& state);
+  /// Final MPD statistics of the last converged goal: mean and std of the MPD over the frames that
+  /// confirmed final convergence (SessionParams::final_confirm_frames). {-1, 0} when none.
+  std::pair<double, double> finalMpd() const;
 
   /// Servo along the shortest path from the current vertex to @p target.
   Response execute(int target);
@@ -149,8 +155,10 @@ class ServoSession {
   ControlCommand controlStep(const JointState& state);
 
   Feedback feedback() const;
-  /// The view graph (thread-safe copy of what the GUI needs is available through it).
-  const ViewGraph& graph() const;
+  /// A copy of the view graph (cheap: images and descriptors are shared, reference-counted cv::Mat).
+  ViewGraph graphSnapshot() const;
+  /// Evaluation only: attaches simulator ground truth to a stored view (not used by the servo).
+  bool annotateView(int id, const Eigen::Isometry3d& camera_world, const Eigen::Isometry3d& camera_phantom);
   /// Replaces the graph (e.g. loaded from disk); refused while servoing. The current vertex becomes −1.
   Response replaceGraph(ViewGraph graph);
   const SessionParams& params() const;
