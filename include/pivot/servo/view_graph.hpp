@@ -58,6 +58,8 @@ class ViewGraph {
   bool hasView(int id) const;
   bool hasEdge(int a, int b) const;
   const View& view(int id) const;   ///< @throws GraphError for an unknown id
+  /// Evaluation only: sets the ground-truth camera poses of a view; false for an unknown id.
+  bool setGroundTruth(int id, const Eigen::Isometry3d& camera_world, const Eigen::Isometry3d& camera_phantom);
   int numViews() const;
   std::vector<Edge> edges() const;
   /// Dijkstra, constant edge cost: the vertices from @p from to @p to inclusive; empty if no path.

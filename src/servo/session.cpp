@@ -1,0 +1,493 @@
+#include <pivot/servo/session.hpp>
+#include <pivot/servo/task_filter.hpp>
+
+#include <pivot/robot/kinematics.hpp>
+
+#include <cmath>
+#include <mutex>
+#include <stdexcept>
+
+namespace pivot::servo {
+
+const char* toString(SessionState state) {
+  switch (state) {
+    case SessionState::Idle: return "idle";
+    case SessionState::Manual: return "manual";
+    case SessionState::Servoing: return "servoing";
+    case SessionState::Converged: return "converged";
+    case SessionState::Aborted: return "aborted";
+    case SessionState::Fault: return "fault";
+  }
+  return "unknown";
+}
+
+const char* describe(Reason reason) {
+  switch (reason) {
+    case Reason::None: return "";
+    case Reason::Cancelled: return "stopped by the operator";
+    case Reason::HomographyLost: return "no valid homography to the target view for too long (view lost)";
+    case Reason::FramesLost: return "no new camera frames for too long (image signal lost)";
+    case Reason::RcmDeviation: return "the endoscope left the trocar: RCM deviation past its bound";
+    case Reason::InvalidJointState: return "invalid joint state from the robot (missing, wrong size or not finite)";
+    case Reason::ControllerRefused: return "the controller refused every step (predicted RCM or task error past its bound)";
+    case Reason::UnknownVertex: return "no such view in the graph";
+    case Reason::NoPath: return "no path of views from the current view to the target";
+    case Reason::NoCurrentVertex: return "no current view: capture a view first";
+    case Reason::RcmNotInitialised: return "the remote centre of motion is not initialised";
+    case Reason::FaultActive: return "a fault is active: clear it first";
+    case Reason::InvalidRequest: return "invalid request";
+    case Reason::PreprocessingFailed: return "the frame could not be processed (no field-of-view circle: check the lighting)";
+  }
+  return "unknown reason";
+}
+
+struct ServoSession::Impl {
+  Impl(const robot::RobotModel& m, const robot::EndoscopeLinks& s, const vision::CameraModel& camera,
+       const SessionParams& p)
+      : model(m),
+        scope(s),
+        params(p),
+        controller(m, s, p.controller),
+        preprocessor(camera, p.preprocess),
+        estimator(p.homography),
+        filter(p.moving_average_length),
+        kin(m),
+        link_i(m.linkId(s.link_i)),
+        link_optical(m.linkId(s.link_optical)) {
+    if (p.mpd_final_px <= 0 || p.mpd_intermediate_px < p.mpd_final_px || p.hold_after_s <= 0 ||
+        p.abort_after_s < p.hold_after_s || p.rcm_fault_bound_m <= 0 || p.final_confirm_frames < 1 ||
+        p.manual_twist_timeout_s <= 0 || p.moving_average_length < 1) {
+      throw std::invalid_argument("invalid servo session parameters (thresholds, timeouts or filter length)");
+    }
+    hold_q.setZero(m.nq());
+  }
+
+  const robot::RobotModel& model;
+  robot::EndoscopeLinks scope;
+  SessionParams params;
+
+  // Guards everything below except the vision objects.
+  mutable std::mutex mutex;
+  control::RcmController controller;
+  // Guards preprocessor (stateful circle tracker) and the heavy per-frame work.
+  std::mutex vision_mutex;
+  vision::Preprocessor preprocessor;
+  vision::HomographyEstimator estimator;
+
+  ViewGraph graph;
+  TaskErrorFilter filter;
+  robot::KinematicsData kin;
+  robot::LinkId link_i, link_optical;
+
+  SessionState state = SessionState::Idle;
+  Reason reason = Reason::None;
+  bool rcm_initialised = false;
+  Eigen::Vector3d p_trocar = Eigen::Vector3d::Zero();
+  int current_vertex = -1;
+  int target_vertex = -1;
+  std::vector<int> path;
+  int path_index = 0;
+  std::uint64_t goal_generation = 0;  // changes with every goal and vertex switch
+  bool reset_task_pending = false;
+
+  // Per-frame results.
+  double mpd_px = -1.0;
+  int inliers = 0;
+  bool homography_valid = false;
+  double last_valid_homography_time = 0.0;
+  double last_new_frame_time = 0.0;
+  std::uint64_t last_frame_sequence = 0;
+  bool have_frame_sequence = false;
+  int confirm_count = 0;
+  double confirm_sum = 0.0, confirm_sum_sq = 0.0;
+  std::pair<double, double> final_mpd{-1.0, 0.0};
+
+  // Manual teleoperation.
+  Vector6d manual_twist = Vector6d::Zero();
+  double manual_twist_time = -1e300;
+
+  // Control loop.
+  double now = 0.0;
+  double last_control_time = 0.0;
+  bool have_control_time = false;
+  double refused_since = -1.0;
+  bool holding = false;
+  Eigen::VectorXd hold_q;
+  Eigen::VectorXd last_valid_q;
+  double rcm_deviation = 0.0;
+
+  void enterState(SessionState s, Reason r) {
+    state = s;
+    reason = r;
+    filter.clear();
+    reset_task_pending = true;
+    confirm_count = 0;
+    if (s != SessionState::Manual) manual_twist.setZero();
+  }
+
+  ControlCommand hold(const Eigen::VectorXd& q) {
+    if (!holding) {
+      hold_q = q;  // latch where the arm is: no drift towards an older set-point
+      holding = true;
+    }
+    ControlCommand cmd;
+    cmd.q_command = hold_q;
+    cmd.qd_command = Eigen::VectorXd::Zero(model.nq());
+    cmd.moving = false;
+    return cmd;
+  }
+
+  // Distance of the trocar from the shaft line through x_i and x_{i+1}: ‖x_trocar − x_RCM‖ with λ the
+  // projection of the trocar onto the shaft (eq. lambda with the paper's λ feedback).
+  double rcmDeviation() const {
+    const Eigen::Vector3d p_i = kin.linkPose(link_i).translation();
+    const Eigen::Vector3d p_ip1 = kin.linkPose(link_optical).translation();
+    const Eigen::Vector3d d = p_ip1 - p_i;
+    const double lambda = std::clamp(d.dot(p_trocar - p_i) / d.squaredNorm(), 0.0, 1.0);
+    return (p_trocar - (p_i + lambda * d)).norm();
+  }
+};
+
+ServoSession::ServoSession(const robot::RobotModel& model, const robot::EndoscopeLinks& scope,
+                           const vision::CameraModel& camera, const SessionParams& params)
+    : impl_(std::make_unique<Impl>(model, scope, camera, params)) {}
+
+ServoSession::~ServoSession() = default;
+
+const SessionParams& ServoSession::params() const { return impl_->params; }
+
+Response ServoSession::initialiseRcm(const JointState& js) {
+  Impl& s = *impl_;
+  std::lock_guard lock(s.mutex);
+  if (s.state == SessionState::Servoing) return {false, Reason::InvalidRequest};
+  if (!js.valid || js.position.size() != s.model.nq() || !js.position.allFinite()) {
+    return {false, Reason::InvalidJointState};
+  }
+  if (robot::forwardKinematics(s.model, s.kin, js.position) != robot::KinematicsStatus::Ok) {
+    return {false, Reason::InvalidJointState};
+  }
+  // The paper's protocol: the trocar is where the tip is now, λ = 1.
+  s.p_trocar = s.kin.linkPose(s.link_optical).translation();
+  const control::Vector7d q = js.position;
+  if (!s.controller.initialise(q, 1.0)) return {false, Reason::InvalidJointState};
+  s.rcm_initialised = true;
+  s.last_valid_q = js.position;
+  s.now = js.time_s;
+  return {true, Reason::None};
+}
+
+Response ServoSession::setManualTwist(const Vector6d& twist_camera, double time_s) {
+  Impl& s = *impl_;
+  std::lock_guard lock(s.mutex);
+  if (!twist_camera.allFinite() || !std::isfinite(time_s)) return {false, Reason::InvalidRequest};
+  if (s.state == SessionState::Fault) return {false, Reason::FaultActive};
+  if (!s.rcm_initialised) return {false, Reason::RcmNotInitialised};
+  if (s.state == SessionState::Servoing) return {false, Reason::InvalidRequest};
+  if (s.state != SessionState::Manual) {
+    s.enterState(SessionState::Manual, Reason::None);
+  }
+  s.manual_twist = twist_camera;
+  s.manual_twist_time = time_s;
+  return {true, Reason::None};
+}
+
+Response ServoSession::capture(const Frame& frame, const JointState& js) {
+  Impl& s = *impl_;
+  {
+    std::lock_guard lock(s.mutex);
+    if (s.state == SessionState::Servoing) return {false, Reason::InvalidRequest};
+  }
+  if (frame.image.empty()) return {false, Reason::InvalidRequest};
+  View view;
+  {
+    std::lock_guard vision_lock(s.vision_mutex);
+    vision::ProcessedFrame processed;
+    if (s.preprocessor.process(frame.image, processed) != vision::PreprocessStatus::Ok) {
+      return {false, Reason::PreprocessingFailed};
+    }
+    view.image = processed.image.clone();
+    view.K = processed.K;
+    view.features = s.estimator.describe(view.image);
+  }
+  view.joint_positions = js.position;
+  view.capture_time_s = frame.time_s;
+
+  // Homographies to every stored view (outside the state lock: the graph only grows under it).
+  ViewGraph snapshot = graphSnapshot();
+  std::vector<std::pair<int, int>> links;  // (view, inliers)
+  for (int id = 0; id < snapshot.numViews(); ++id) {
+    const vision::HomographyResult h = s.estimator.estimate(snapshot.view(id).features, view.features);
+    if (h.ok() && h.inliers >= s.params.edge_min_inliers) links.emplace_back(id, h.inliers);
+  }
+
+  std::lock_guard lock(s.mutex);
+  if (s.state == SessionState::Servoing) return {false, Reason::InvalidRequest};
+  const int previous = s.current_vertex;
+  const int id = s.graph.addView(std::move(view));
+  for (const auto& [other, n] : links) {
+    if (other < id) s.graph.addEdge(other, id, n);
+  }
+  // The paper: the new view is linked to the current vertex (even without a valid homography).
+  if (previous >= 0 && !s.graph.hasEdge(previous, id)) s.graph.addEdge(previous, id, 0);
+  s.current_vertex = id;
+  return {true, Reason::None, id};
+}
+
+Response ServoSession::execute(int target) {
+  Impl& s = *impl_;
+  std::lock_guard lock(s.mutex);
+  if (s.state == SessionState::Fault) return {false, Reason::FaultActive};
+  if (!s.rcm_initialised) return {false, Reason::RcmNotInitialised};
+  if (!s.graph.hasView(target)) return {false, Reason::UnknownVertex};
+  if (s.current_vertex < 0 || !s.graph.hasView(s.current_vertex)) return {false, Reason::NoCurrentVertex};
+  std::vector<int> path = s.graph.shortestPath(s.current_vertex, target);
+  if (path.empty()) return {false, Reason::NoPath};
+
+  s.path = std::move(path);
+  s.path_index = 0;
+  s.target_vertex = target;
+  ++s.goal_generation;
+  s.enterState(SessionState::Servoing, Reason::None);
+  s.homography_valid = false;
+  s.mpd_px = -1.0;
+  s.inliers = 0;
+  s.last_valid_homography_time = s.now;
+  s.last_new_frame_time = s.now;
+  s.refused_since = -1.0;
+  s.final_mpd = {-1.0, 0.0};
+  return {true, Reason::None, target};
+}
+
+void ServoSession::cancel() {
+  Impl& s = *impl_;
+  std::lock_guard lock(s.mutex);
+  if (s.state == SessionState::Servoing) {
+    s.enterState(SessionState::Aborted, Reason::Cancelled);
+  } else if (s.state == SessionState::Manual) {
+    s.enterState(SessionState::Idle, Reason::None);
+  } else {
+    s.manual_twist.setZero();
+  }
+}
+
+bool ServoSession::clearFault() {
+  Impl& s = *impl_;
+  std::lock_guard lock(s.mutex);
+  if (s.state != SessionState::Fault) return true;
+  if (s.reason == Reason::RcmDeviation && s.rcm_deviation > s.params.rcm_fault_bound_m) return false;
+  s.enterState(SessionState::Idle, Reason::None);
+  return true;
+}
+
+void ServoSession::processFrame(const Frame& frame) {
+  Impl& s = *impl_;
+  vision::ViewFeatures target;
+  std::uint64_t generation = 0;
+  {
+    std::lock_guard lock(s.mutex);
+    if (s.have_frame_sequence && frame.sequence == s.last_frame_sequence) return;  // same frame again
+    s.have_frame_sequence = true;
+    s.last_frame_sequence = frame.sequence;
+    s.last_new_frame_time = frame.time_s;
+    if (s.state != SessionState::Servoing) return;
+    target = s.graph.view(s.path[static_cast<std::size_t>(s.path_index)]).features;
+    generation = s.goal_generation;
+  }
+
+  // Heavy work without the state lock: the control loop keeps running on the previous task error.
+  vision::HomographyResult h;
+  Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
+  bool processed_ok = false;
+  if (!frame.image.empty()) {
+    std::lock_guard vision_lock(s.vision_mutex);
+    vision::ProcessedFrame processed;
+    if (s.preprocessor.process(frame.image, processed) == vision::PreprocessStatus::Ok) {
+      processed_ok = true;
+      K = processed.K;
+      h = s.estimator.estimate(target, s.estimator.describe(processed.image));
+    }
+  }
+  Vector6d e_t = Vector6d::Zero();
+  const bool valid = processed_ok && h.ok() &&
+                     control::homographyTaskError(h.G, K, e_t) == control::TaskStatus::Ok && e_t.allFinite();
+
+  std::lock_guard lock(s.mutex);
+  if (s.state != SessionState::Servoing || generation != s.goal_generation) return;  // goal changed meanwhile
+  s.homography_valid = valid;
+  if (!valid) {
+    s.inliers = processed_ok ? h.inliers : 0;
+    return;  // the watchdog in controlStep decides between hold and abort
+  }
+  s.last_valid_homography_time = frame.time_s;
+  s.mpd_px = h.mpd_px;
+  s.inliers = h.inliers;
+  s.filter.push(e_t);
+
+  const bool last = s.path_index + 1 >= static_cast<int>(s.path.size());
+  if (!last) {
+    if (h.mpd_px < s.params.mpd_intermediate_px) {  // early convergence at intermediate vertices
+      s.current_vertex = s.path[static_cast<std::size_t>(s.path_index)];
+      ++s.path_index;
+      ++s.goal_generation;
+      s.filter.clear();
+      s.reset_task_pending = true;
+      s.confirm_count = 0;
+    }
+    return;
+  }
+  if (h.mpd_px < s.params.mpd_final_px) {
+    ++s.confirm_count;
+    s.confirm_sum += h.mpd_px;
+    s.confirm_sum_sq += h.mpd_px * h.mpd_px;
+  } else {
+    s.confirm_count = 0;
+    s.confirm_sum = s.confirm_sum_sq = 0.0;
+  }
+  if (s.confirm_count >= s.params.final_confirm_frames) {
+    const double n = s.confirm_count;
+    const double mean = s.confirm_sum / n;
+    s.final_mpd = {mean, std::sqrt(std::max(0.0, s.confirm_sum_sq / n - mean * mean))};
+    s.current_vertex = s.target_vertex;
+    s.enterState(SessionState::Converged, Reason::None);
+  }
+}
+
+ControlCommand ServoSession::controlStep(const JointState& js) {
+  Impl& s = *impl_;
+  std::lock_guard lock(s.mutex);
+  const int n = s.model.nq();
+
+  if (!js.valid || js.position.size() != n || !js.position.allFinite() || !std::isfinite(js.time_s)) {
+    if (s.state != SessionState::Fault) s.enterState(SessionState::Fault, Reason::InvalidJointState);
+    // Hold the last valid position; with none, command nothing meaningful but zero velocity.
+    return s.hold(s.last_valid_q.size() == n ? s.last_valid_q : Eigen::VectorXd::Zero(n));
+  }
+  s.last_valid_q = js.position;
+  constexpr double dt_nominal = 0.005;  // s, the first step only (no measured period yet)
+  double dt = s.have_control_time ? js.time_s - s.last_control_time : dt_nominal;
+  s.have_control_time = true;
+  s.last_control_time = js.time_s;
+  s.now = js.time_s;
+  if (!(dt > 0)) dt = dt_nominal;
+
+  if (robot::forwardKinematics(s.model, s.kin, js.position) != robot::KinematicsStatus::Ok) {
+    s.enterState(SessionState::Fault, Reason::InvalidJointState);
+    return s.hold(js.position);
+  }
+  if (s.rcm_initialised) {
+    s.rcm_deviation = s.rcmDeviation();
+    if (s.rcm_deviation > s.params.rcm_fault_bound_m && s.state != SessionState::Fault) {
+      s.enterState(SessionState::Fault, Reason::RcmDeviation);
+    }
+  }
+
+  control::RcmStepInput in;
+  in.q = js.position;
+  in.p_trocar_world = s.p_trocar;
+  in.dt = std::min(dt, s.params.controller.max_dt);
+
+  switch (s.state) {
+    case SessionState::Servoing: {
+      const double since_frame = s.now - s.last_new_frame_time;
+      const double since_valid = s.now - s.last_valid_homography_time;
+      if (since_frame > s.params.abort_after_s) {
+        s.enterState(SessionState::Aborted, Reason::FramesLost);
+        return s.hold(js.position);
+      }
+      if (since_valid > s.params.abort_after_s) {
+        s.enterState(SessionState::Aborted, Reason::HomographyLost);
+        return s.hold(js.position);
+      }
+      if (since_valid > s.params.hold_after_s || since_frame > s.params.hold_after_s || s.filter.empty()) {
+        s.reset_task_pending = true;  // derivative memory is stale after a hold
+        return s.hold(js.position);
+      }
+      if (s.reset_task_pending) {
+        s.controller.resetTaskState();
+        s.reset_task_pending = false;
+      }
+      in.mode = control::RcmMode::Error;
+      in.task_camera = s.filter.mean();
+      break;
+    }
+    case SessionState::Manual: {
+      const bool fresh = s.now - s.manual_twist_time <= s.params.manual_twist_timeout_s;
+      if (!fresh || s.manual_twist.isZero(0.0)) return s.hold(js.position);  // dead-man / released keys
+      in.mode = control::RcmMode::Velocity;
+      in.task_camera = s.manual_twist;
+      break;
+    }
+    default:
+      return s.hold(js.position);
+  }
+
+  control::RcmStepOutput out;
+  const control::RcmStatus status = s.controller.step(in, out);
+  if (status != control::RcmStatus::Ok) {
+    if (s.refused_since < 0) s.refused_since = s.now;
+    if (s.state == SessionState::Servoing && s.now - s.refused_since > s.params.refused_steps_abort_s) {
+      s.enterState(SessionState::Aborted, Reason::ControllerRefused);
+    }
+    return s.hold(js.position);
+  }
+  s.refused_since = -1.0;
+  s.holding = false;
+  ControlCommand cmd;
+  cmd.q_command = out.q_command;
+  cmd.qd_command = out.qd;
+  cmd.moving = true;
+  return cmd;
+}
+
+Feedback ServoSession::feedback() const {
+  const Impl& s = *impl_;
+  std::lock_guard lock(s.mutex);
+  Feedback f;
+  f.state = s.state;
+  f.reason = s.reason;
+  f.current_vertex = s.current_vertex;
+  f.target_vertex = s.target_vertex;
+  f.path = s.path;
+  f.path_index = s.path_index;
+  f.mpd_px = s.mpd_px;
+  f.inliers = s.inliers;
+  f.homography_valid = s.homography_valid;
+  f.task_error = s.filter.mean();
+  f.rcm_deviation_m = s.rcm_deviation;
+  f.lambda = s.controller.lambda();
+  f.time_s = s.now;
+  f.rcm_initialised = s.rcm_initialised;
+  return f;
+}
+
+std::pair<double, double> ServoSession::finalMpd() const {
+  std::lock_guard lock(impl_->mutex);
+  return impl_->final_mpd;
+}
+
+ViewGraph ServoSession::graphSnapshot() const {
+  std::lock_guard lock(impl_->mutex);
+  return impl_->graph;
+}
+
+bool ServoSession::annotateView(int id, const Eigen::Isometry3d& camera_world, const Eigen::Isometry3d& camera_phantom) {
+  Impl& s = *impl_;
+  std::lock_guard lock(s.mutex);
+  if (!s.graph.hasView(id)) return false;
+  s.graph.setGroundTruth(id, camera_world, camera_phantom);
+  return true;
+}
+
+Response ServoSession::replaceGraph(ViewGraph graph) {
+  Impl& s = *impl_;
+  std::lock_guard lock(s.mutex);
+  if (s.state == SessionState::Servoing) return {false, Reason::InvalidRequest};
+  s.graph = std::move(graph);
+  s.current_vertex = -1;
+  s.target_vertex = -1;
+  s.path.clear();
+  s.path_index = 0;
+  return {true, Reason::None};
+}
+
+}  // namespace pivot::servo
