@@ -1,0 +1,152 @@
+// The RCM Jacobian (eq. dx_RCM) and the task Jacobian (eqs. proj, task_jac) against finite differences, and
+// the damped least squares against closed forms.
+#include <pivot/control/damped_least_squares.hpp>
+#include <pivot/control/rcm_jacobian.hpp>
+#include <pivot/robot/endoscope.hpp>
+#include <pivot/robot/kinematics.hpp>
+
+#include "jacobian_check.hpp"
+#include "test_data.hpp"
+
+#include <gtest/gtest.h>
+
+#include <Eigen/Geometry>
+#include <Eigen/QR>
+
+namespace pivot::control {
+namespace {
+
+constexpr int kSamples = 1000;
+constexpr std::uint64_t kSeed = 20240603;  // fixed seed of every sampled test in this file
+
+class RcmJacobianTest : public ::testing::Test {
+ public:
+  RcmJacobianTest()
+      : model_(robot::loadEndoscopeRobot(test::urdfPath(), robot::tiltEndoscope())),
+        data_(model_),
+        link_i_(model_.linkId(robot::tiltEndoscope().link_i)),
+        link_optical_(model_.linkId(robot::tiltEndoscope().link_optical)) {}
+
+  void kinematics(const Eigen::VectorXd& q) {
+    ASSERT_EQ(robot::forwardKinematics(model_, data_, q), robot::KinematicsStatus::Ok);
+    ASSERT_EQ(robot::linkJacobian(model_, data_, link_i_, J_i_), robot::KinematicsStatus::Ok);
+    ASSERT_EQ(robot::linkJacobian(model_, data_, link_optical_, J_ip1_), robot::KinematicsStatus::Ok);
+  }
+  Eigen::Vector3d x_i() const { return data_.linkPose(link_i_).translation(); }
+  Eigen::Vector3d x_ip1() const { return data_.linkPose(link_optical_).translation(); }
+
+  robot::RobotModel model_;
+  robot::KinematicsData data_;
+  robot::LinkId link_i_, link_optical_;
+  Matrix67d J_i_, J_ip1_;
+};
+
+TEST_F(RcmJacobianTest, RcmJacobianMatchesFiniteDifferencesOfTheRcmPoint) {
+  // Samples of [q; λ]: q over the joint limits, λ over [0, 1].
+  Eigen::VectorXd lower(8), upper(8);
+  lower << model_.positionLower(), 0.0;
+  upper << model_.positionUpper(), 1.0;
+  const auto samples = test::uniformSamples(lower, upper, kSamples, kSeed);
+  const auto rcm_point = [&](const Eigen::VectorXd& q_lambda) {
+    kinematics(q_lambda.head<7>());
+    return Eigen::VectorXd(rcmPoint(x_i(), x_ip1(), q_lambda[7]));  // eq. (lambda)
+  };
+  const auto rcm_jacobian = [&](const Eigen::VectorXd& q_lambda) {
+    kinematics(q_lambda.head<7>());
+    return Eigen::MatrixXd(rcmJacobian(J_i_, J_ip1_, x_i(), x_ip1(), q_lambda[7]));  // eq. (dx_RCM)
+  };
+  EXPECT_TRUE(test::checkJacobian(samples, rcm_point, rcm_jacobian, 1e-7));
+}
+
+// J_t maps q̇ to the selected rows of the camera body twist. At each sample q₀ the function
+// f(q) = P [ᶜR_W(q₀) (x_{i+1}(q) − x_{i+1}(q₀)); log(ᶜR_W(q₀) ᵂR_C(q))] has the Jacobian J_t(q₀) at q₀.
+void checkTaskJacobian(RcmJacobianTest& fixture, Projection projection) {
+  const auto samples =
+      test::uniformSamples(fixture.model_.positionLower(), fixture.model_.positionUpper(), kSamples, kSeed + 1);
+  const Eigen::Matrix<double, 4, 6> P = projectionMatrix(projection);
+  double worst = 0.0;
+  for (const Eigen::VectorXd& q0 : samples) {
+    fixture.kinematics(q0);
+    const Eigen::Isometry3d T0 = fixture.data_.linkPose(fixture.link_optical_);
+    const Matrix47d J_t = taskJacobian(projection, T0.linear(), fixture.J_ip1_);
+    const auto body_displacement = [&](const Eigen::VectorXd& q) {
+      EXPECT_EQ(robot::forwardKinematics(fixture.model_, fixture.data_, q), robot::KinematicsStatus::Ok);
+      const Eigen::Isometry3d T = fixture.data_.linkPose(fixture.link_optical_);
+      const Eigen::AngleAxisd dR(T0.linear().transpose() * T.linear());
+      Vector6d twist;
+      twist << T0.linear().transpose() * (T.translation() - T0.translation()), dR.angle() * dR.axis();
+      return Eigen::VectorXd(P * twist);
+    };
+    const auto analytic = [&](const Eigen::VectorXd&) { return Eigen::MatrixXd(J_t); };
+    const auto result = test::checkJacobian({q0}, body_displacement, analytic, 1e-7);
+    ASSERT_TRUE(result) << toString(projection);
+    const Eigen::MatrixXd numeric = test::numericJacobian(body_displacement, q0);
+    worst = std::max(worst, (numeric - Eigen::MatrixXd(J_t)).cwiseAbs().maxCoeff());
+  }
+  std::cout << "[ task Jacobian " << toString(projection) << " ] max |J_t - J_numeric| = " << worst << " over "
+            << samples.size() << " samples\n";
+}
+
+TEST_F(RcmJacobianTest, TaskJacobianPbMatchesFiniteDifferencesOfTheCameraBodyMotion) {
+  checkTaskJacobian(*this, Projection::Pb);
+}
+
+TEST_F(RcmJacobianTest, TaskJacobianPaMatchesFiniteDifferencesOfTheCameraBodyMotion) {
+  checkTaskJacobian(*this, Projection::Pa);
+}
+
+TEST_F(RcmJacobianTest, CompositeJacobianStacksTaskAndRcmRows) {
+  kinematics(robot::authorsStartConfiguration());
+  const Matrix38d J_rcm = rcmJacobian(J_i_, J_ip1_, x_i(), x_ip1(), 0.3);
+  const Matrix47d J_t = taskJacobian(Projection::Pb, data_.linkPose(link_optical_).linear(), J_ip1_);
+  const Matrix78d J_cp = compositeJacobian(J_t, J_rcm);  // eq. (task_jac)
+  EXPECT_EQ(Matrix47d(J_cp.topLeftCorner<4, 7>()), J_t);
+  EXPECT_EQ(Vector4d(J_cp.topRightCorner<4, 1>()), Vector4d::Zero());
+  EXPECT_EQ(Matrix38d(J_cp.bottomRows<3>()), J_rcm);
+  // The reference's singular values at q0, λ = 1 (reference §1.13, computed independently).
+  const Matrix78d J_cp1 = compositeJacobian(J_t, rcmJacobian(J_i_, J_ip1_, x_i(), x_ip1(), 1.0));
+  Vector7d expected;
+  expected << 2.0951, 1.9030, 1.4649, 0.4573, 0.2979, 0.1951, 0.1381;
+  const Eigen::JacobiSVD<Matrix78d> svd(J_cp1, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  EXPECT_LT((svd.singularValues() - expected).cwiseAbs().maxCoeff(), 1e-4) << svd.singularValues().transpose();
+}
+
+TEST_F(RcmJacobianTest, LambdaFeedbackProjectsTheTrocarOntoTheShaft) {
+  kinematics(robot::authorsStartConfiguration());
+  const Eigen::Vector3d shaft = x_ip1() - x_i();
+  EXPECT_NEAR(shaft.norm(), 0.2874, 1e-4);  // L of the tilt scope (reference §1.1)
+  const Eigen::Vector3d lateral = shaft.unitOrthogonal() * 0.003;
+  for (const double lambda : {0.0, 0.25, 0.6, 1.0, 1.3}) {
+    const Eigen::Vector3d trocar = rcmPoint(x_i(), x_ip1(), lambda) + lateral;
+    EXPECT_NEAR(lambdaFromTrocar(x_i(), x_ip1(), trocar), lambda, 1e-12);
+    // The RCM point is then the closest shaft point: e_RCM ⊥ shaft.
+    EXPECT_NEAR((trocar - rcmPoint(x_i(), x_ip1(), lambdaFromTrocar(x_i(), x_ip1(), trocar))).dot(shaft), 0.0,
+                1e-15);
+  }
+}
+
+TEST(DampedLeastSquares, MatchesTheClosedFormsAndThePseudoInverse) {
+  std::mt19937_64 rng(5);  // fixed seed
+  std::normal_distribution<double> normal;
+  for (int trial = 0; trial < 50; ++trial) {
+    Matrix78d J;
+    for (Eigen::Index k = 0; k < J.size(); ++k) J.data()[k] = normal(rng);
+    Vector7d b;
+    for (Eigen::Index k = 0; k < b.size(); ++k) b[k] = normal(rng);
+    const Eigen::JacobiSVD<Matrix78d> svd(J, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    // μ > 0: J^# b = Jᵀ (J Jᵀ + μ² I)⁻¹ b.
+    const double mu = 0.3;
+    Vector8d x;
+    dampedLeastSquaresSolve(svd, mu, b, x);
+    const Vector7d y = (J * J.transpose() + mu * mu * Eigen::Matrix<double, 7, 7>::Identity()).ldlt().solve(b);
+    EXPECT_LT((x - J.transpose() * y).norm(), 1e-10);
+    // μ = 0: the Moore–Penrose pseudo-inverse (minimum-norm exact solution of a full-row-rank system).
+    dampedLeastSquaresSolve(svd, 0.0, b, x);
+    const Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> cod{Eigen::MatrixXd(J)};
+    EXPECT_LT((x - Vector8d(cod.solve(Eigen::VectorXd(b)))).norm(), 1e-10);
+    EXPECT_LT((J * x - b).norm(), 1e-10);
+  }
+}
+
+}  // namespace
+}  // namespace pivot::control
