@@ -1,0 +1,198 @@
+// Servo session state machine without a simulator: synthetic frames, a kinematic arm (q integrates the
+// command). Closed-loop behaviour with images is tested in test/apps (simulator scenarios).
+#include <pivot/servo/session.hpp>
+
+#include "synthetic_frames.hpp"
+#include "test_data.hpp"
+
+#include <gtest/gtest.h>
+
+#include <limits>
+
+namespace pivot::servo {
+namespace {
+
+struct Rig {
+  robot::RobotModel model = robot::loadEndoscopeRobot(test::urdfPath(), robot::tiltEndoscope());
+  vision::CameraModel camera = vision::makeCameraModel(
+      (Eigen::Matrix3d() << 400, 0, 240, 0, 400, 240, 0, 0, 1).finished(), vision::Vector5d::Zero(), {480, 480});
+  cv::Mat tex = test::texture(900, 11);
+  ServoSession session{model, robot::tiltEndoscope(), camera};
+  JointState js;
+  std::uint64_t sequence = 0;
+  double t = 0.0;
+
+  Rig() {
+    js.position = robot::authorsStartConfiguration();
+    js.velocity = Eigen::VectorXd::Zero(7);
+    js.valid = true;
+  }
+  Frame frame(double dx, double dy) {
+    return Frame{test::endoscopeFrame(tex, 480, dx, dy), t, ++sequence};
+  }
+  ControlCommand tick(double dt = 0.005) {
+    t += dt;
+    js.time_s = t;
+    ControlCommand c = session.controlStep(js);
+    if (c.q_command.allFinite() && c.q_command.size() == 7) js.position = c.q_command;
+    return c;
+  }
+};
+
+Vector6d twistVz(double vz) {
+  Vector6d v = Vector6d::Zero();
+  v[2] = vz;
+  return v;
+}
+
+TEST(ServoSession, RefusesGoalsWithReasonAndChangesNothing) {
+  Rig r;
+  EXPECT_EQ(r.session.execute(0).reason, Reason::RcmNotInitialised);
+  EXPECT_EQ(r.session.setManualTwist(twistVz(0.01), 0).reason, Reason::RcmNotInitialised);
+  ASSERT_TRUE(r.session.initialiseRcm(r.js));
+  EXPECT_EQ(r.session.execute(0).reason, Reason::UnknownVertex);
+  ASSERT_TRUE(r.session.capture(r.frame(0, 0), r.js));
+  EXPECT_EQ(r.session.execute(5).reason, Reason::UnknownVertex);
+  EXPECT_EQ(r.session.execute(-1).reason, Reason::UnknownVertex);
+  const Feedback before = r.session.feedback();
+  EXPECT_EQ(before.state, SessionState::Idle);
+  EXPECT_EQ(before.current_vertex, 0);
+  // Unreachable vertex: a loaded graph without edges and no current vertex.
+  ViewGraph g = r.session.graphSnapshot();
+  ASSERT_TRUE(r.session.replaceGraph(g));
+  EXPECT_EQ(r.session.execute(0).reason, Reason::NoCurrentVertex);
+  EXPECT_EQ(r.session.feedback().state, SessionState::Idle);
+  EXPECT_EQ(r.session.feedback().target_vertex, -1);
+  EXPECT_FALSE(r.session.setManualTwist(Vector6d::Constant(std::numeric_limits<double>::quiet_NaN()), 0));
+  EXPECT_STRNE(describe(Reason::NoPath), "");
+}
+
+TEST(ServoSession, NanJointStateFaultsWithZeroVelocityAndRefusesGoals) {
+  Rig r;
+  ASSERT_TRUE(r.session.initialiseRcm(r.js));
+  ASSERT_TRUE(r.session.capture(r.frame(0, 0), r.js));
+  ASSERT_TRUE(r.session.setManualTwist(twistVz(0.01), r.t));
+  const Eigen::VectorXd q_good = r.js.position;  // the last valid measurement the session sees
+  EXPECT_TRUE(r.tick().moving);
+  r.js.position[2] = std::numeric_limits<double>::quiet_NaN();
+  const ControlCommand c = r.tick();
+  EXPECT_FALSE(c.moving);
+  EXPECT_TRUE(c.qd_command.isZero(0.0));
+  EXPECT_TRUE(c.q_command.isApprox(q_good));  // holds the last valid position
+  EXPECT_EQ(r.session.feedback().state, SessionState::Fault);
+  EXPECT_EQ(r.session.feedback().reason, Reason::InvalidJointState);
+  EXPECT_EQ(r.session.execute(0).reason, Reason::FaultActive);
+  EXPECT_EQ(r.session.setManualTwist(twistVz(0.01), r.t).reason, Reason::FaultActive);
+  r.js.position = q_good;
+  EXPECT_TRUE(r.session.clearFault());
+  EXPECT_EQ(r.session.feedback().state, SessionState::Idle);
+}
+
+TEST(ServoSession, ManualTwistMovesAndDeadManStops) {
+  Rig r;
+  ASSERT_TRUE(r.session.initialiseRcm(r.js));
+  ASSERT_TRUE(r.session.setManualTwist(twistVz(0.01), r.t));
+  EXPECT_EQ(r.session.feedback().state, SessionState::Manual);
+  const Eigen::VectorXd q0 = r.js.position;
+  for (int k = 0; k < 20; ++k) EXPECT_TRUE(r.tick().moving);
+  EXPECT_GT((r.js.position - q0).norm(), 1e-5);
+  // No refresh: after the 0.2 s dead-man timeout the command is exactly zero velocity.
+  ControlCommand c;
+  for (int k = 0; k < 60; ++k) c = r.tick();
+  EXPECT_FALSE(c.moving);
+  EXPECT_TRUE(c.qd_command.isZero(0.0));
+  // Inserting 10 mm along the shaft keeps the RCM at the trocar.
+  EXPECT_LT(r.session.feedback().rcm_deviation_m, 2e-4);
+  r.session.cancel();
+  EXPECT_EQ(r.session.feedback().state, SessionState::Idle);
+}
+
+TEST(ServoSession, ServoesToAStoredViewAndConvergesWithZeroVelocity) {
+  Rig r;
+  ASSERT_TRUE(r.session.initialiseRcm(r.js));
+  ASSERT_TRUE(r.session.capture(r.frame(0, 0), r.js));       // vertex 0
+  ASSERT_TRUE(r.session.capture(r.frame(25, -10), r.js));    // vertex 1, overlapping
+  const ViewGraph g = r.session.graphSnapshot();
+  ASSERT_EQ(g.numViews(), 2);
+  ASSERT_TRUE(g.hasEdge(0, 1));
+  EXPECT_GT(g.edges()[0].inliers, 25);  // linked by a valid homography, not only by capture order
+
+  ASSERT_TRUE(r.session.execute(0));
+  EXPECT_EQ(r.session.feedback().state, SessionState::Servoing);
+  EXPECT_EQ(r.session.feedback().path, (std::vector<int>{1, 0}));
+  // The synthetic image does not move with the arm: showing view 1 first, the servo passes vertex 1
+  // (MPD < 5 px), then showing view 0, it converges.
+  r.session.processFrame(r.frame(25, -10));
+  EXPECT_EQ(r.session.feedback().path_index, 1);
+  EXPECT_EQ(r.session.feedback().current_vertex, 1);
+  r.session.processFrame(r.frame(3, 0));  // 3 px away: servoing, moving
+  EXPECT_TRUE(r.session.feedback().homography_valid);
+  EXPECT_NEAR(r.session.feedback().mpd_px, 3.0, 0.5);
+  EXPECT_TRUE(r.tick().moving);
+  for (int k = 0; k < r.session.params().final_confirm_frames; ++k) r.session.processFrame(r.frame(0, 0));
+  EXPECT_EQ(r.session.feedback().state, SessionState::Converged);
+  EXPECT_EQ(r.session.feedback().current_vertex, 0);
+  const ControlCommand c = r.tick();
+  EXPECT_FALSE(c.moving);
+  EXPECT_TRUE(c.qd_command.isZero(0.0));
+  EXPECT_TRUE(r.session.feedback().task_error.isZero(0.0));  // filter cleared
+  EXPECT_GE(r.session.finalMpd().first, 0.0);
+  EXPECT_LT(r.session.finalMpd().first, 1.5);
+}
+
+TEST(ServoSession, WatchdogsHoldThenAbort) {
+  Rig r;
+  ASSERT_TRUE(r.session.initialiseRcm(r.js));
+  ASSERT_TRUE(r.session.capture(r.frame(0, 0), r.js));
+  ASSERT_TRUE(r.session.execute(0));
+  r.session.processFrame(r.frame(4, 0));
+  EXPECT_TRUE(r.tick().moving);
+  // Black frames: no valid homography. Within 0.5 s it holds still, after 3 s it aborts.
+  const cv::Mat black(480, 480, CV_8UC3, cv::Scalar::all(0));
+  ControlCommand c;
+  for (int k = 0; k < 700; ++k) {  // 3.5 s at 200 Hz, a frame every 6 ticks
+    if (k % 6 == 0) r.session.processFrame(Frame{black, r.t, ++r.sequence});
+    c = r.tick();
+    if (k == 110) {  // 0.555 s
+      EXPECT_FALSE(c.moving);
+      EXPECT_TRUE(c.qd_command.isZero(0.0));
+      EXPECT_EQ(r.session.feedback().state, SessionState::Servoing);
+    }
+  }
+  EXPECT_FALSE(c.moving);
+  EXPECT_EQ(r.session.feedback().state, SessionState::Aborted);
+  EXPECT_EQ(r.session.feedback().reason, Reason::HomographyLost);
+}
+
+TEST(ServoSession, FrozenFrameAbortsAsFramesLost) {
+  Rig r;
+  ASSERT_TRUE(r.session.initialiseRcm(r.js));
+  ASSERT_TRUE(r.session.capture(r.frame(0, 0), r.js));
+  ASSERT_TRUE(r.session.execute(0));
+  const Frame frozen = r.frame(4, 0);
+  for (int k = 0; k < 700; ++k) {
+    if (k % 6 == 0) r.session.processFrame(frozen);  // same sequence number: the same frame again
+    r.tick();
+  }
+  EXPECT_EQ(r.session.feedback().state, SessionState::Aborted);
+  EXPECT_EQ(r.session.feedback().reason, Reason::FramesLost);
+}
+
+TEST(ServoSession, CancelStopsWithinOneControlPeriod) {
+  Rig r;
+  ASSERT_TRUE(r.session.initialiseRcm(r.js));
+  ASSERT_TRUE(r.session.capture(r.frame(0, 0), r.js));
+  ASSERT_TRUE(r.session.execute(0));
+  r.session.processFrame(r.frame(4, 0));
+  EXPECT_TRUE(r.tick().moving);
+  r.session.cancel();
+  const ControlCommand c = r.tick();
+  EXPECT_FALSE(c.moving);
+  EXPECT_TRUE(c.qd_command.isZero(0.0));
+  EXPECT_EQ(r.session.feedback().state, SessionState::Aborted);
+  EXPECT_EQ(r.session.feedback().reason, Reason::Cancelled);
+  EXPECT_STREQ(toString(r.session.feedback().state), "aborted");
+}
+
+}  // namespace
+}  // namespace pivot::servo
