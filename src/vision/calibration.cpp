@@ -60,13 +60,18 @@ std::optional<std::vector<cv::Point2f>> findChessboard(const cv::Mat& image, cv:
   } else {
     return std::nullopt;
   }
-  // As ROS camera_calibration: search on a copy of about detection_max_dim px, refine at full size.
-  const double scale = detection_max_dim > 0
-                           ? std::min(1.0, static_cast<double>(detection_max_dim) / std::max(grey.cols, grey.rows))
-                           : 1.0;
+  // As ROS camera_calibration: search on a copy of about detection_max_dim × (3/4 of it) pixels of area,
+  // refine there with a window of half the corner spacing, then refine at full resolution with a window
+  // of the scale factor.
+  const double area_scale =
+      detection_max_dim > 0 ? std::sqrt(static_cast<double>(grey.cols) * grey.rows /
+                                        (static_cast<double>(detection_max_dim) * detection_max_dim * 0.75))
+                            : 1.0;
+  const double scale = std::max(1.0, area_scale);
   cv::Mat small;
-  if (scale < 1.0) {
-    cv::resize(grey, small, cv::Size(), scale, scale, cv::INTER_AREA);
+  if (scale > 1.0) {
+    cv::resize(grey, small, cv::Size(static_cast<int>(std::lround(grey.cols / scale)),
+                                      static_cast<int>(std::lround(grey.rows / scale))), 0, 0, cv::INTER_LINEAR);
   } else {
     small = grey;
   }
@@ -74,7 +79,6 @@ std::optional<std::vector<cv::Point2f>> findChessboard(const cv::Mat& image, cv:
   const bool found = cv::findChessboardCorners(small, pattern, corners,
                                                cv::CALIB_CB_ADAPTIVE_THRESH | cv::CALIB_CB_NORMALIZE_IMAGE);
   if (!found || corners.size() != static_cast<std::size_t>(pattern.area())) return std::nullopt;
-  // Window from the smallest distance between neighbouring corners (at the detection scale).
   double min_distance = 1e9;
   for (int r = 0; r < pattern.height; ++r) {
     for (int c = 0; c < pattern.width; ++c) {
@@ -87,10 +91,16 @@ std::optional<std::vector<cv::Point2f>> findChessboard(const cv::Mat& image, cv:
       }
     }
   }
-  for (auto& p : corners) p = (p + cv::Point2f(0.5f, 0.5f)) * static_cast<float>(1.0 / scale) - cv::Point2f(0.5f, 0.5f);
-  const int radius = std::clamp(static_cast<int>(std::ceil(0.5 * min_distance)), 2, 30);
-  cv::cornerSubPix(grey, corners, cv::Size(radius, radius), cv::Size(-1, -1),
-                   cv::TermCriteria(cv::TermCriteria::EPS | cv::TermCriteria::COUNT, 30, 0.01));
+  const cv::TermCriteria criteria(cv::TermCriteria::EPS | cv::TermCriteria::COUNT, 30, 0.1);
+  const int radius = std::max(1, static_cast<int>(std::ceil(0.5 * min_distance)));
+  cv::cornerSubPix(small, corners, cv::Size(radius, radius), cv::Size(-1, -1), criteria);
+  if (scale > 1.0) {
+    const float sx = static_cast<float>(static_cast<double>(grey.cols) / small.cols);
+    const float sy = static_cast<float>(static_cast<double>(grey.rows) / small.rows);
+    for (auto& p : corners) p = cv::Point2f(p.x * sx, p.y * sy);
+    const int full_radius = static_cast<int>(std::ceil(scale));
+    cv::cornerSubPix(grey, corners, cv::Size(full_radius, full_radius), cv::Size(-1, -1), criteria);
+  }
   return corners;
 }
 

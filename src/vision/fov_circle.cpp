@@ -19,16 +19,6 @@ void gradient(const std::vector<double>& f, std::vector<double>& g) {
   for (std::size_t i = 1; i + 1 < n; ++i) g[i] = 0.5 * (f[i + 1] - f[i - 1]);
 }
 
-/// Sub-pixel position of an extremum of g at index i (parabola through i−1, i, i+1).
-double refineExtremum(const std::vector<double>& g, std::size_t i) {
-  if (i == 0 || i + 1 >= g.size()) return static_cast<double>(i);
-  const double a = g[i - 1], b = g[i], c = g[i + 1];
-  const double denominator = a - 2.0 * b + c;
-  if (std::abs(denominator) < 1e-12) return static_cast<double>(i);
-  const double offset = 0.5 * (a - c) / denominator;
-  return static_cast<double>(i) + std::clamp(offset, -0.5, 0.5);
-}
-
 struct Marginal {
   double center = 0.0;  ///< centre of mass
   double radius = 0.0;  ///< half the distance between the steepest rising and falling edges
@@ -45,9 +35,8 @@ Marginal analyseMarginal(const std::vector<double>& mean, double edge_threshold)
   }
   if (total <= 0.0) return m;
   m.center = moment / total;
-  std::vector<double> raw, searched;
-  gradient(mean, raw);
-  searched = raw;
+  std::vector<double> searched;
+  gradient(mean, searched);
   for (std::size_t i = 0; i < mean.size(); ++i) {
     if (mean[i] >= edge_threshold) searched[i] = 0.0;  // search the edge only where the mean is low
   }
@@ -61,7 +50,7 @@ Marginal analyseMarginal(const std::vector<double>& mean, double edge_threshold)
     m.radius = 0.0;
     return m;
   }
-  m.radius = 0.5 * (refineExtremum(raw, i_fall) - refineExtremum(raw, i_rise));
+  m.radius = 0.5 * (static_cast<double>(i_fall) - static_cast<double>(i_rise));
   m.valid = true;
   return m;
 }

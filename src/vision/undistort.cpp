@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <stdexcept>
+#include <vector>
 
 namespace pivot::vision {
 
@@ -43,6 +44,47 @@ bool Undistorter::undistortRegion(const cv::Mat& src, const cv::Rect& roi, cv::M
     cv::remap(src, dst, map1_(clipped), map2_(clipped), cv::INTER_LINEAR, cv::BORDER_CONSTANT);
   } catch (const cv::Exception&) {
     dst.release();
+    return false;
+  }
+  return true;
+}
+
+Distorter::Distorter(const CameraModel& camera, const Eigen::Matrix3d& K_ideal, cv::Size ideal_size)
+    : ideal_size_(ideal_size) {
+  if (!camera.valid() || ideal_size.empty() || !K_ideal.allFinite()) {
+    throw std::invalid_argument("Distorter: invalid camera model or ideal image");
+  }
+  // For every raw pixel: its undistorted normalised ray (cv::undistortPoints inverts D iteratively),
+  // then its position in the ideal image.
+  std::vector<cv::Point2f> raw_pixels;
+  raw_pixels.reserve(static_cast<std::size_t>(camera.width) * static_cast<std::size_t>(camera.height));
+  for (int y = 0; y < camera.height; ++y)
+    for (int x = 0; x < camera.width; ++x) raw_pixels.emplace_back(static_cast<float>(x), static_cast<float>(y));
+  std::vector<cv::Point2f> rays;
+  cv::undistortPoints(raw_pixels, rays, camera.cvK(), camera.cvD(), cv::noArray(), cv::noArray(),
+                      cv::TermCriteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 20, 1e-6));
+  map_x_.create(camera.height, camera.width, CV_32F);
+  map_y_.create(camera.height, camera.width, CV_32F);
+  for (int y = 0; y < camera.height; ++y) {
+    auto* mx = map_x_.ptr<float>(y);
+    auto* my = map_y_.ptr<float>(y);
+    for (int x = 0; x < camera.width; ++x) {
+      const cv::Point2f& r = rays[static_cast<std::size_t>(y) * static_cast<std::size_t>(camera.width) + static_cast<std::size_t>(x)];
+      mx[x] = static_cast<float>(K_ideal(0, 0) * r.x + K_ideal(0, 1) * r.y + K_ideal(0, 2));
+      my[x] = static_cast<float>(K_ideal(1, 1) * r.y + K_ideal(1, 2));
+    }
+  }
+}
+
+bool Distorter::distort(const cv::Mat& ideal, cv::Mat& raw) const {
+  if (map_x_.empty() || ideal.empty() || ideal.size() != ideal_size_) {
+    raw.release();
+    return false;
+  }
+  try {
+    cv::remap(ideal, raw, map_x_, map_y_, cv::INTER_LINEAR, cv::BORDER_CONSTANT);
+  } catch (const cv::Exception&) {
+    raw.release();
     return false;
   }
   return true;

@@ -2,8 +2,10 @@
 /// @file
 /// The endoscope's circular field of view (paper §Processing Pipeline; reference §3.3–3.5):
 /// bilateral filter → HSV threshold (V / global max > 0.1) → centre of mass of the mask → radius from the
-/// steepest gradient of the marginalised (row / column mean) mask. Runs on a reduced copy (default: larger
-/// side 360 px) with sub-pixel edge interpolation, so it is both fast and accurate to ~1 px at full size.
+/// steepest gradient of the marginalised (row / column mean) mask. At full resolution (the default) it
+/// reproduces the reference numbers (reference §8); on a reduced copy (working_max_dim, as the Preprocessor
+/// does per frame) it is ~30× faster, centre within ~1 px, radius within ~1 px on clean discs and within
+/// ~5 px on real images with rim artefacts.
 /// The tracker re-detects on every frame and falls back to the last accepted circle when the illumination
 /// inside the new one is below 0.98 (the authors froze the first circle forever, reference §9.15).
 ///
@@ -30,7 +32,7 @@ struct CircleParams {
   double edge_mean_threshold = 10.0;  ///< search the edge where the marginal mean (0..255) < this (§3.4)
   double min_illumination = 0.98;     ///< accept a circle only if mean(mask inside) / 255 ≥ this (§3.5)
   double min_radius_fraction = 0.05;  ///< radius below this × min(width, height) → not found (degenerate)
-  int working_max_dim = 360;          ///< detect on a copy whose larger side is at most this (0: full size)
+  int working_max_dim = 0;            ///< detect on a copy whose larger side is at most this (0: full size)
 };
 
 struct CircleDetection {

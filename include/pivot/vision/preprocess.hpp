@@ -21,10 +21,17 @@
 
 namespace pivot::vision {
 
+/// CircleParams with working_max_dim = 360: the per-frame setting (~4 ms instead of ~170 ms at 1080²).
+inline CircleParams perFrameCircleParams() {
+  CircleParams params;
+  params.working_max_dim = 360;
+  return params;
+}
+
 struct PreprocessParams {
   bool undistort = true;          ///< false: the raw image is taken as undistorted (K used as is)
   double alpha = 1.0;             ///< new-camera-matrix free scaling (the authors used 1)
-  CircleParams circle;            ///< detector and tracker
+  CircleParams circle = perFrameCircleParams();  ///< detector and tracker (reduced resolution per frame)
   double margin_px = 10.0;        ///< safety margin inside the circle, pixels of the undistorted image
   double aspect = 4.0 / 3.0;      ///< width / height of the crop
   cv::Size output_size{320, 240}; ///< working image (width, height)

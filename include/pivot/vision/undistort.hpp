@@ -9,6 +9,8 @@
 ///   cv::Mat rectified;  undistorter.undistort(raw, rectified);
 ///   undistorter.undistortRegion(raw, crop_rect, crop);          // only the crop
 ///   undistorter.newCameraMatrix();                              // K of the undistorted image
+///   const pivot::vision::Distorter lens(camera, K_ideal, ideal.size());  // the inverse: ideal → raw
+///   lens.distort(ideal, raw);                                   // what the real lens would record
 
 #include <pivot/vision/camera_model.hpp>
 
@@ -41,6 +43,21 @@ class Undistorter {
   cv::Size input_size_, output_size_;
   Eigen::Matrix3d K_new_ = Eigen::Matrix3d::Identity();
   cv::Mat map1_, map2_;  // CV_16SC2 + CV_16UC1 fixed-point tables (fastest remap)
+};
+
+/// The inverse of Undistorter: renders the raw (distorted) frame a camera with @p camera's K and D records
+/// of an ideal pinhole image with intrinsics @p K_ideal. Tables computed once. For simulation and tests.
+class Distorter {
+ public:
+  Distorter() = default;
+  /// @throws std::invalid_argument for an invalid camera
+  Distorter(const CameraModel& camera, const Eigen::Matrix3d& K_ideal, cv::Size ideal_size);
+  /// Returns false (and leaves @p raw empty) when @p ideal is not of the ideal size.
+  bool distort(const cv::Mat& ideal, cv::Mat& raw) const;
+
+ private:
+  cv::Size ideal_size_;
+  cv::Mat map_x_, map_y_;
 };
 
 }  // namespace pivot::vision
