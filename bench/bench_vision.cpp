@@ -1,0 +1,229 @@
+// Per-frame vision pipeline on a synthetic 1000×1000 tilt-scope frame (reference §7.4): undistort, circle,
+// crop, rescale, features, match against a cached target, robust homography, MPD — whole and per stage,
+// SIFT and ORB, on one core.
+#include <pivot/vision/crop.hpp>
+#include <pivot/vision/fov_circle.hpp>
+#include <pivot/vision/homography.hpp>
+#include <pivot/vision/preprocess.hpp>
+#include <pivot/vision/undistort.hpp>
+
+#include <benchmark/benchmark.h>
+#include <opencv2/core.hpp>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <cstdlib>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+
+namespace pv = pivot::vision;
+
+namespace {
+
+pv::CameraModel tiltScope() {
+  Eigen::Matrix3d K;
+  K << 1023.50924, 0.0, 503.74181, 0.0, 1030.38833, 519.45660, 0.0, 0.0, 1.0;
+  pv::Vector5d D;
+  D << -0.555590, 0.146052, 0.007004, -0.001259, 0.0;
+  return pv::makeCameraModel(K, D, {1000, 1000}, "tilt");
+}
+
+struct Fixture {
+  pv::CameraModel camera = tiltScope();
+  cv::Mat raw_target, raw_current;
+  bool ok = false;
+
+  Fixture() {
+    cv::setNumThreads(1);
+    const char* env = std::getenv("PIVOT_BENCH_DATA");
+    const std::filesystem::path data = env && *env ? env : PIVOT_BENCH_DATA_DEFAULT;
+    const cv::Mat view = cv::imread((data / "laparoscopy/laparoscopic_view.png").string(), cv::IMREAD_COLOR);
+    if (view.empty()) {
+      std::cerr << "bench_vision: laparoscopic_view.png not found under " << data << " (set PIVOT_BENCH_DATA)\n";
+      return;
+    }
+    const pv::Undistorter undistorter(camera, 1.0);
+    const Eigen::Matrix3d K_ideal = undistorter.newCameraMatrix();
+    const pv::Distorter lens(camera, K_ideal, camera.size());
+    // The current view: the target scene seen after a small camera motion (a known homography).
+    cv::Mat moved;
+    const cv::Mat G = (cv::Mat_<double>(3, 3) << 0.99, -0.03, 12.0, 0.025, 1.0, -7.0, 1.5e-5, -1e-5, 1.0);
+    cv::warpPerspective(view, moved, G, view.size(), cv::INTER_LINEAR, cv::BORDER_REFLECT);
+    raw_target = render(view, K_ideal, lens);
+    raw_current = render(moved, K_ideal, lens);
+    ok = !raw_target.empty() && !raw_current.empty();
+  }
+
+  /// The central square of @p view inside a dark circle of radius 270 px at the principal point of the
+  /// alpha = 1 undistorted image, then through the tilt scope's lens.
+  cv::Mat render(const cv::Mat& view, const Eigen::Matrix3d& K_ideal, const pv::Distorter& lens) const {
+    const int side = std::min(view.cols, view.rows);
+    cv::Mat square;
+    cv::resize(view(cv::Rect((view.cols - side) / 2, (view.rows - side) / 2, side, side)), square, {560, 560});
+    cv::Mat ideal = cv::Mat::zeros(camera.size(), CV_8UC3);
+    const int x0 = static_cast<int>(K_ideal(0, 2)) - 280, y0 = static_cast<int>(K_ideal(1, 2)) - 280;
+    cv::Mat placed = cv::Mat::zeros(camera.size(), CV_8UC3);
+    square.copyTo(placed(cv::Rect(x0, y0, 560, 560)));
+    placed.copyTo(ideal, pv::circleMask(camera.size(), pv::Circle{K_ideal(0, 2), K_ideal(1, 2), 270.0}));
+    cv::Mat raw;
+    lens.distort(ideal, raw);
+    return raw;
+  }
+};
+
+Fixture& fixture() {
+  static Fixture f;
+  return f;
+}
+
+pv::HomographyParams paramsFor(pv::Detector detector) {
+  pv::HomographyParams params;
+  params.detector = detector;
+  return params;
+}
+
+void BM_FullPipeline(benchmark::State& state) {
+  Fixture& f = fixture();
+  if (!f.ok) return state.SkipWithError("laparoscopic_view.png not found");
+  const auto detector = static_cast<pv::Detector>(state.range(0));
+  pv::Preprocessor pre(f.camera);
+  const pv::HomographyEstimator estimator(paramsFor(detector));
+  pv::ProcessedFrame frame;
+  if (pre.process(f.raw_target, frame) != pv::PreprocessStatus::Ok) return state.SkipWithError("target preprocess");
+  const pv::ViewFeatures target = estimator.describe(frame.image);  // cached once per stored view
+  int inliers = 0;
+  double mpd = 0.0;
+  for (auto _ : state) {
+    if (pre.process(f.raw_current, frame) != pv::PreprocessStatus::Ok) return state.SkipWithError("preprocess");
+    const pv::HomographyResult r = estimator.estimate(target, estimator.describe(frame.image));
+    benchmark::DoNotOptimize(r.G);
+    inliers = r.inliers;
+    mpd = r.mpd_px;
+  }
+  state.counters["fps"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+  state.counters["inliers"] = inliers;
+  state.counters["mpd_px"] = mpd;
+  state.SetLabel(pv::toString(detector));
+}
+BENCHMARK(BM_FullPipeline)->Arg(static_cast<int>(pv::Detector::Sift))->Arg(static_cast<int>(pv::Detector::Orb))
+    ->Unit(benchmark::kMillisecond);
+
+void BM_Preprocess(benchmark::State& state) {
+  Fixture& f = fixture();
+  if (!f.ok) return state.SkipWithError("laparoscopic_view.png not found");
+  pv::Preprocessor pre(f.camera);
+  pv::ProcessedFrame frame;
+  for (auto _ : state) benchmark::DoNotOptimize(pre.process(f.raw_current, frame));
+  state.SetLabel("undistort reduced copy + circle + undistort crop + rescale");
+}
+BENCHMARK(BM_Preprocess)->Unit(benchmark::kMillisecond);
+
+void BM_Stage_UndistortFullFrame(benchmark::State& state) {  // for comparison: what the authors remapped
+  Fixture& f = fixture();
+  if (!f.ok) return state.SkipWithError("laparoscopic_view.png not found");
+  const pv::Undistorter undistorter(f.camera, 1.0);
+  cv::Mat out;
+  for (auto _ : state) benchmark::DoNotOptimize(undistorter.undistort(f.raw_current, out));
+}
+BENCHMARK(BM_Stage_UndistortFullFrame)->Unit(benchmark::kMillisecond);
+
+void BM_Stage_UndistortReducedCopy(benchmark::State& state) {
+  Fixture& f = fixture();
+  if (!f.ok) return state.SkipWithError("laparoscopic_view.png not found");
+  const pv::Undistorter reduced(f.camera, 1.0, 0.36);
+  cv::Mat out;
+  for (auto _ : state) benchmark::DoNotOptimize(reduced.undistort(f.raw_current, out));
+}
+BENCHMARK(BM_Stage_UndistortReducedCopy)->Unit(benchmark::kMillisecond);
+
+void BM_Stage_Circle(benchmark::State& state) {
+  Fixture& f = fixture();
+  if (!f.ok) return state.SkipWithError("laparoscopic_view.png not found");
+  const pv::Undistorter reduced(f.camera, 1.0, 0.36);
+  cv::Mat small;
+  reduced.undistort(f.raw_current, small);
+  pv::CircleParams params = pv::perFrameCircleParams();
+  params.bilateral_diameter = 5;
+  params.sigma_space = 75.0 * 0.36;
+  params.working_max_dim = 0;
+  for (auto _ : state) benchmark::DoNotOptimize(pv::detectCircle(small, params));
+  state.SetLabel("360 px copy");
+}
+BENCHMARK(BM_Stage_Circle)->Unit(benchmark::kMillisecond);
+
+void BM_Stage_CircleFullResolution(benchmark::State& state) {  // the reference method, for comparison
+  Fixture& f = fixture();
+  if (!f.ok) return state.SkipWithError("laparoscopic_view.png not found");
+  const pv::Undistorter undistorter(f.camera, 1.0);
+  cv::Mat full;
+  undistorter.undistort(f.raw_current, full);
+  for (auto _ : state) benchmark::DoNotOptimize(pv::detectCircle(full));
+}
+BENCHMARK(BM_Stage_CircleFullResolution)->Unit(benchmark::kMillisecond);
+
+void BM_Stage_CropUndistortAndRescale(benchmark::State& state) {
+  Fixture& f = fixture();
+  if (!f.ok) return state.SkipWithError("laparoscopic_view.png not found");
+  const pv::Undistorter undistorter(f.camera, 1.0);
+  const Eigen::Matrix3d& K = undistorter.newCameraMatrix();
+  const cv::Rect crop = pv::maxRectangleInCircle(f.camera.size(), pv::Circle{K(0, 2), K(1, 2), 270.0});
+  cv::Mat region, out;
+  for (auto _ : state) {
+    undistorter.undistortRegion(f.raw_current, crop, region);
+    cv::resize(region, out, {320, 240}, 0, 0, cv::INTER_AREA);
+    benchmark::DoNotOptimize(pv::cropAndScaleIntrinsics(K, crop, {320, 240}));
+  }
+  state.SetLabel(std::to_string(crop.width) + "x" + std::to_string(crop.height) + " → 320x240");
+}
+BENCHMARK(BM_Stage_CropUndistortAndRescale)->Unit(benchmark::kMillisecond);
+
+struct Processed {
+  cv::Mat target, current;
+};
+const Processed& processed() {
+  static Processed p = [] {
+    Processed out;
+    Fixture& f = fixture();
+    if (!f.ok) return out;
+    pv::Preprocessor pre(f.camera);
+    pv::ProcessedFrame frame;
+    if (pre.process(f.raw_target, frame) == pv::PreprocessStatus::Ok) out.target = frame.image.clone();
+    if (pre.process(f.raw_current, frame) == pv::PreprocessStatus::Ok) out.current = frame.image.clone();
+    return out;
+  }();
+  return p;
+}
+
+void BM_Stage_Features(benchmark::State& state) {
+  const Processed& p = processed();
+  if (p.current.empty()) return state.SkipWithError("no processed frame");
+  const auto detector = static_cast<pv::Detector>(state.range(0));
+  const pv::HomographyEstimator estimator(paramsFor(detector));
+  std::size_t n = 0;
+  for (auto _ : state) n = estimator.describe(p.current).keypoints.size();
+  state.counters["features"] = static_cast<double>(n);
+  state.SetLabel(pv::toString(detector));
+}
+BENCHMARK(BM_Stage_Features)->Arg(static_cast<int>(pv::Detector::Sift))->Arg(static_cast<int>(pv::Detector::Orb))
+    ->Arg(static_cast<int>(pv::Detector::Akaze))->Unit(benchmark::kMillisecond);
+
+void BM_Stage_MatchHomographyMpd(benchmark::State& state) {
+  const Processed& p = processed();
+  if (p.current.empty()) return state.SkipWithError("no processed frame");
+  const auto detector = static_cast<pv::Detector>(state.range(0));
+  const pv::HomographyEstimator estimator(paramsFor(detector));
+  const pv::ViewFeatures target = estimator.describe(p.target), current = estimator.describe(p.current);
+  pv::HomographyResult r;
+  for (auto _ : state) r = estimator.estimate(target, current);
+  state.counters["matches"] = r.matches;
+  state.counters["inliers"] = r.inliers;
+  state.SetLabel(std::string(pv::toString(detector)) + " " + pv::toString(r.status));
+}
+BENCHMARK(BM_Stage_MatchHomographyMpd)->Arg(static_cast<int>(pv::Detector::Sift))
+    ->Arg(static_cast<int>(pv::Detector::Orb))->Arg(static_cast<int>(pv::Detector::Akaze))
+    ->Unit(benchmark::kMillisecond);
+
+}  // namespace
+
+BENCHMARK_MAIN();
