@@ -39,6 +39,9 @@ std::string RcmControllerParams::validate() const {
   if (!nonNegativeFinite(Kp)) return "Kp must be finite and >= 0";
   if (!nonNegativeFinite(Ki)) return "Ki must be finite and >= 0";
   if (!nonNegativeFinite(Kd)) return "Kd must be finite and >= 0";
+  if (!std::isfinite(derivative_filter_time_constant) || derivative_filter_time_constant < 0.0) {
+    return "derivative_filter_time_constant must be finite and >= 0";
+  }
   if (!nonNegativeFinite(integral_limit)) return "integral_limit must be finite and >= 0";
   if (!std::isfinite(damping) || damping < 0.0) return "damping (mu) must be finite and >= 0";
   if (projection != Projection::Pa && projection != Projection::Pb) return "projection must be Pa or Pb";
@@ -95,6 +98,7 @@ bool RcmController::initialise(const Vector7d& q, double lambda0) {
 void RcmController::resetTaskState() {
   integral_.setZero();
   previous_error_.setZero();
+  derivative_.setZero();
   has_previous_error_ = false;
 }
 
@@ -158,16 +162,22 @@ RcmStatus RcmController::step(const RcmStepInput& in, RcmStepOutput& out) {
   if (!(task_selected.norm() <= task_bound)) return refuse(RcmStatus::TaskErrorTooLarge);
 
   // --- Desired velocities u of the 7 rows of eq. (task_jac); the PID of eq. (pid) on candidate state.
+  // The RCM rows respond with unit gain (ẋ_RCM is the row's output), so Kp_RCM dt ≤ 1 is a dead-beat cap.
+  Vector7d Kp = params_.Kp;
+  Kp.tail<3>() = Kp.tail<3>().cwiseMin(1.0 / in.dt);
   Vector7d u;
   Vector7d integral = integral_;
+  Vector7d derivative = Vector7d::Zero();  // no kick on the first step after a reset
   if (in.mode == RcmMode::Error) {
     integral = (integral_ + e_p * in.dt).cwiseMax(-params_.integral_limit).cwiseMin(params_.integral_limit);
-    Vector7d e_d = Vector7d::Zero();  // no kick on the first step after a reset
-    if (has_previous_error_) e_d = (e_p - previous_error_) / in.dt;
-    u = params_.Kp.cwiseProduct(e_p) + params_.Ki.cwiseProduct(integral) + params_.Kd.cwiseProduct(e_d);
+    if (has_previous_error_) {
+      const double a = params_.derivative_filter_time_constant / (params_.derivative_filter_time_constant + in.dt);
+      derivative = a * derivative_ + (1.0 - a) * (e_p - previous_error_) / in.dt;
+    }
+    u = Kp.cwiseProduct(e_p) + params_.Ki.cwiseProduct(integral) + params_.Kd.cwiseProduct(derivative);
   } else {
     // Teleoperation: the twist is the task velocity itself; the RCM keeps its proportional correction.
-    u << task_selected, params_.Kp.tail<3>().cwiseProduct(e_rcm);
+    u << task_selected, Kp.tail<3>().cwiseProduct(e_rcm);
   }
 
   // --- Jacobians: eqs. (dx_RCM), (proj), (task_jac).
@@ -258,9 +268,11 @@ RcmStatus RcmController::step(const RcmStepInput& in, RcmStepOutput& out) {
   if (in.mode == RcmMode::Error) {
     integral_ = integral;
     previous_error_ = e_p;
+    derivative_ = derivative;
     has_previous_error_ = true;
   } else {
     has_previous_error_ = false;  // the next Error step starts without a derivative kick
+    derivative_.setZero();
   }
   out.status = RcmStatus::Ok;
   return RcmStatus::Ok;

@@ -152,6 +152,7 @@ TEST_F(RcmControllerTest, VelocityModeTreatsTheTwistAsTheTaskVelocity) {
 TEST_F(RcmControllerTest, IntegralIsScaledByDtClampedAndDerivativeHasNoFirstStepKick) {
   RcmControllerParams p = referenceParams();
   p.Kd = RcmControllerParams{}.Kd;
+  p.derivative_filter_time_constant = 0.0;  // the raw backward difference first
   p.integral_limit = Vector7d::Constant(0.0012);
   RcmController with_kd(model_, robot::tiltEndoscope(), p);
   RcmController without_kd(model_, robot::tiltEndoscope(), referenceParams());
@@ -175,6 +176,20 @@ TEST_F(RcmControllerTest, IntegralIsScaledByDtClampedAndDerivativeHasNoFirstStep
   EXPECT_GT(a.qd.norm(), 2.0 * b.qd.norm());
   EXPECT_NEAR(with_kd.integral()[0], 0.0012, 1e-15);  // 0.001 + 0.11 · 0.004 = 0.00144, clamped to 0.0012
   EXPECT_NEAR(with_kd.integral()[4], 0.0, 1e-15);     // no RCM error, no RCM integral
+  EXPECT_NEAR(with_kd.derivative()[0], 0.01 / 0.004, 1e-9);
+
+  // The low-pass on e^d: d_k = a d_{k−1} + (1 − a) Δe/dt, a = τ/(τ + dt).
+  p.derivative_filter_time_constant = 0.03;
+  RcmController filtered(model_, robot::tiltEndoscope(), p);
+  ASSERT_TRUE(filtered.initialise(q0_, 1.0));
+  ASSERT_EQ(filtered.step(input(q0_, vz(0.1), trocar, 0.005), a), RcmStatus::Ok);
+  EXPECT_EQ(filtered.derivative(), Vector7d::Zero());
+  ASSERT_EQ(filtered.step(input(q0_, vz(0.11), trocar, 0.004), a), RcmStatus::Ok);
+  EXPECT_NEAR(filtered.derivative()[0], (0.004 / 0.034) * 0.01 / 0.004, 1e-12);
+  ASSERT_EQ(filtered.step(input(q0_, vz(0.11), trocar, 0.005), a), RcmStatus::Ok);
+  EXPECT_NEAR(filtered.derivative()[0], (0.03 / 0.035) * (0.004 / 0.034) * 0.01 / 0.004, 1e-12);
+  filtered.resetTaskState();
+  EXPECT_EQ(filtered.derivative(), Vector7d::Zero());
 }
 
 TEST_F(RcmControllerTest, ResetTaskStateClearsIntegralAndDerivativeMemoryButKeepsLambda) {
@@ -292,13 +307,16 @@ TEST_F(RcmControllerTest, RefusedStepsChangeNoControllerState) {
   e << 0.01, -0.02, 0.05, 0.02, -0.01, 0.03;
   RcmStepOutput out, twin_out;
   Vector7d q = q0_;
-  for (int k = 0; k < 5; ++k) {  // some history: λ, integral and previous error all non-trivial
-    ASSERT_EQ(controller.step(input(q, e, trocar, 0.005), out), RcmStatus::Ok);
-    ASSERT_EQ(twin.step(input(q, e, trocar, 0.005), twin_out), RcmStatus::Ok);
+  for (int k = 0; k < 5; ++k) {  // some history: λ, integral, previous error and derivative all non-trivial
+    const Vector6d e_k = e * (1.0 - 0.1 * k);
+    ASSERT_EQ(controller.step(input(q, e_k, trocar, 0.005), out), RcmStatus::Ok);
+    ASSERT_EQ(twin.step(input(q, e_k, trocar, 0.005), twin_out), RcmStatus::Ok);
     q = out.q_command;
   }
   const double lambda = controller.lambda();
   const Vector7d integral = controller.integral(), previous = controller.previousError();
+  const Vector7d derivative = controller.derivative();
+  ASSERT_NE(derivative, Vector7d::Zero());
   ASSERT_TRUE(controller.hasPreviousError());
   ASSERT_NE(integral, Vector7d::Zero());
 
@@ -330,6 +348,7 @@ TEST_F(RcmControllerTest, RefusedStepsChangeNoControllerState) {
     EXPECT_EQ(controller.lambda(), lambda);
     EXPECT_EQ(controller.integral(), integral);
     EXPECT_EQ(controller.previousError(), previous);
+    EXPECT_EQ(controller.derivative(), derivative);
     EXPECT_TRUE(controller.hasPreviousError());
   }
   // The next accepted step is exactly the one the controller would have made without the refusals.

@@ -20,7 +20,9 @@
 ///     code projected x_RCM, a no-op). With RcmControllerParams::lambda_feedback = false, λ is the integrated state.
 ///  2. e^p = [P e_t'; x_trocar − x_RCM] (eq. pid, eq. projection).
 ///  3. Error mode: u = Kp e^p + Ki e^i + Kd e^d, with e^i = clamp(Σ e^p dt) and e^d = (e^p − e^p_prev)/dt over
-///     the measured dt, 0 on the first step after initialise()/resetTaskState() (no kick).
+///     the measured dt, low-pass filtered (time constant derivative_filter_time_constant), 0 on the first step
+///     after initialise()/resetTaskState() (no kick). The RCM rows' proportional gain is capped at 1/dt, so a
+///     long period never over-corrects the RCM error (Kp_RCM dt > 2 would diverge).
 ///     Velocity mode: u = [P twist; Kp_RCM e_RCM] — the twist is the desired task velocity; the integral is left
 ///     untouched and the derivative memory is cleared.
 ///  4. [q̇; λ̇] = J_cp^# u by damped least squares from the SVD of the 7 × 8 composite Jacobian (eq. task_jac),
@@ -82,6 +84,13 @@ struct RcmControllerParams {
   /// K^d (eq. pid), dimensionless (s · 1/s), on e^d = de^p/dt. Default: the paper's
   /// diag(6e-2, 5e-2, 5e-2, 3e-2, 0, 0, 0).
   Vector7d Kd = (Vector7d() << 6e-2, 5e-2, 5e-2, 3e-2, 0.0, 0.0, 0.0).finished();
+  /// Time constant τ_d (s) of the first-order low-pass on e^d; 0 = the raw backward difference.
+  /// Default 0.03 s, about the authors' controller period (~33 Hz, reference §1.12) over which their
+  /// derivative acted. Why filter: with a position-controlled arm the error responds within the step, so the
+  /// raw difference is unstable whenever g · Kd > 1, g the loop gain of a row (1/s) — e.g. P_a with a scene
+  /// 10 cm away (g ≈ 1/d + 1/ℓ ≈ 20/s, Kd = 0.05–0.06) oscillates at any rate; filtering scales that product
+  /// by dt/(τ_d + dt).
+  double derivative_filter_time_constant = 0.03;
   /// Anti-wind-up: each component of e^i is clamped to ±integral_limit (task-error units · s, m · s for RCM).
   Vector7d integral_limit = Vector7d::Constant(1.0);
   /// μ, damping of the damped least squares (units of the singular values of J_cp). Paper: 5e-4.
@@ -175,6 +184,8 @@ class RcmController {
   const Vector7d& integral() const { return integral_; }
   /// e^p of the last accepted Error step; meaningful only when hasPreviousError().
   const Vector7d& previousError() const { return previous_error_; }
+  /// The filtered e^d of the last accepted Error step (0 after a reset).
+  const Vector7d& derivative() const { return derivative_; }
   bool hasPreviousError() const { return has_previous_error_; }
   const Vector7d& restConfiguration() const { return q_rest_; }
 
@@ -189,6 +200,7 @@ class RcmController {
   double lambda_ = 1.0;
   Vector7d integral_ = Vector7d::Zero();
   Vector7d previous_error_ = Vector7d::Zero();
+  Vector7d derivative_ = Vector7d::Zero();
   bool has_previous_error_ = false;
   Vector7d q_rest_ = Vector7d::Zero();
 
