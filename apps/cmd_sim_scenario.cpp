@@ -1,0 +1,73 @@
+// `pivot scenario`: the paper's clinical protocol in the simulator, measured as the paper measured it.
+#include "command.hpp"
+
+#include "scenario.hpp"
+
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <iostream>
+#include <memory>
+
+namespace pivot::apps {
+namespace {
+
+struct ScenarioOptions {
+  std::string name;
+  std::string out = "results";
+  std::uint64_t seed = 1;
+  std::string detector = "sift";
+  bool no_figures = false;
+  bool quiet = false;
+};
+
+int runScenario(const ScenarioOptions& o) {
+  std::vector<scenario::Kind> kinds;
+  if (o.name == "all") {
+    kinds = scenario::allKinds();
+  } else {
+    kinds = {scenario::kindFromName(o.name)};
+  }
+  scenario::Options options;
+  options.seed = o.seed;
+  options.detector = o.detector;
+  options.out_dir = o.out;
+  options.write_figures = !o.no_figures;
+  if (!o.quiet) options.progress = [](const std::string& line) { std::fprintf(stderr, "%s\n", line.c_str()); };
+
+  std::vector<scenario::Metrics> runs;
+  bool all_ok = true;
+  for (const scenario::Kind kind : kinds) {
+    runs.push_back(scenario::run(kind, options));
+    all_ok = all_ok && runs.back().success;
+    std::fprintf(stderr, "%s: %s -> %s/%s/metrics.json\n", scenario::name(kind), runs.back().success ? "success" : "FAILED",
+                 o.out.c_str(), scenario::name(kind));
+  }
+  const std::string table = scenario::summaryTable(runs);
+  std::cout << table;
+  if (o.name == "all") {
+    std::ofstream out(std::filesystem::path(o.out) / "summary.md");
+    out << "# pivot scenario all (seed " << o.seed << ", " << o.detector << ")\n\n" << table;
+    if (!out) throw std::runtime_error("cannot write " + o.out + "/summary.md");
+  }
+  return all_ok ? 0 : 2;
+}
+
+const Command scenario_command{
+    "scenario", "Run the paper's clinical scenarios in the simulator and measure them",
+    [](CLI::App& app) -> RunFunction {
+      auto o = std::make_shared<ScenarioOptions>();
+      app.add_option("NAME", o->name, "any-to-any | tool-motion | reposition-cw | reposition-ccw | reposition-tilt | all")
+          ->required()
+          ->check(CLI::IsMember({"any-to-any", "tool-motion", "reposition-cw", "reposition-ccw", "reposition-tilt", "all"}));
+      app.add_option("--out", o->out, "results folder (DIR/NAME/metrics.json, timeseries.csv, figures)")->capture_default_str();
+      app.add_option("--seed", o->seed, "seed of the sensor noise and instrument paths")->capture_default_str();
+      app.add_option("--detector", o->detector, "feature detector")->check(CLI::IsMember({"sift", "orb", "akaze"}))->capture_default_str();
+      app.add_flag("--no-figures", o->no_figures, "skip the PNG figures");
+      app.add_flag("--quiet", o->quiet, "no progress lines");
+      app.footer("Exit status: 0 when every scenario succeeded, 2 when one failed, 1 on an error.");
+      return [o] { return runScenario(*o); };
+    }};
+
+}  // namespace
+}  // namespace pivot::apps

@@ -1,0 +1,52 @@
+// The paper's clinical scenarios, closed loop in the simulator (seed 1, SIFT): the CI subset of
+// `pivot scenario all`.
+#include "scenario.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cstdio>
+
+namespace pivot::scenario {
+namespace {
+
+Options ciOptions() {
+  Options o;
+  o.seed = 1;
+  o.detector = "sift";
+  o.progress = [](const std::string& line) { std::fprintf(stderr, "  %s\n", line.c_str()); };
+  return o;
+}
+
+void print(const Metrics& m) {
+  std::fprintf(stderr, "%s", summaryTable({m}).c_str());
+}
+
+TEST(Scenario, AnyToAnyConvergesAccuratelyAboutTheTrocar) {
+  const Metrics m = run(Kind::AnyToAny, ciOptions());
+  print(m);
+  EXPECT_TRUE(m.success) << m.failure;
+  EXPECT_GE(m.path_length, 2);
+  EXPECT_LT(m.rcm_max_mm, 1.0);
+  EXPECT_GE(m.final_mpd_mean_px, 0.0);
+  EXPECT_LT(m.final_mpd_mean_px, 1.5);
+  EXPECT_LT(m.tip_deviation_mm, 1.0);
+  EXPECT_EQ(m.limit_violations, 0);
+}
+
+TEST(Scenario, ToolMotionConverges) {
+  const Metrics m = run(Kind::ToolMotion, ciOptions());
+  print(m);
+  EXPECT_TRUE(m.success) << m.failure;
+  EXPECT_EQ(m.limit_violations, 0);
+}
+
+TEST(Scenario, RepositionClockwiseConverges) {
+  const Metrics m = run(Kind::RepositionCw, ciOptions());
+  print(m);
+  EXPECT_TRUE(m.success) << m.failure;
+  EXPECT_GT(m.camera_rotation_deg, 5.0);  // the servo really had to readjust the view
+  EXPECT_EQ(m.limit_violations, 0);
+}
+
+}  // namespace
+}  // namespace pivot::scenario
