@@ -8,8 +8,10 @@ DEMO_OUT ?= results
 
 .PHONY: demo test setup build sanitize clean
 
+# The main job: the paper's five clinical scenarios in the simulator; prints the summary table
+# (also written to $(DEMO_OUT)/summary.md, with metrics, time series and figures per scenario).
 demo: build
-	PIVOT_MODELS_DIR=$(CURDIR)/models $(BUILD)/apps/pivot fk --q start
+	PIVOT_MODELS_DIR=$(CURDIR)/models $(BUILD)/apps/pivot scenario all --out $(DEMO_OUT)
 
 test: build
 	ctest --test-dir $(BUILD) --output-on-failure -j $(JOBS)
