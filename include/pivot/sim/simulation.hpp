@@ -66,6 +66,11 @@ struct Options {
   double camera_rate_hz = 30.0;
   int endoscope_size_px = 480;       ///< raw frame is size × size (the real one is 1000 × 1000)
   bool lens_distortion = true;       ///< apply the calibrated plumb_bob distortion
+  /// The scope's field stop in the raw frame, as fractions of its size. (The real tilt scope's circle is
+  /// off-centre and clipped by the frame edge, reference §3.5/§8.1; here it sits inside the frame.)
+  double fov_centre_x = 0.52, fov_centre_y = 0.50, fov_radius = 0.42;
+  /// Ideal-render focal length relative to the raw frame's (1 = no loss at the centre; lower = faster).
+  double render_scale = 1.0;
   double vignetting = 0.55;          ///< relative brightness loss at the FOV edge (0 = none)
   double noise_sigma = 2.0;          ///< sensor noise, grey levels (σ of a Gaussian), 0 = none
   std::uint64_t noise_seed = 1;      ///< seeds the sensor noise only
@@ -91,7 +96,7 @@ struct PhantomPose {
 
 /// An instrument's pose about its own port: it pivots at the port (like the scope at the trocar).
 struct InstrumentPose {
-  double yaw_rad = 0.0;              ///< about world z, relative to the port's nominal direction
+  double yaw_rad = 0.0;              ///< about the phantom's vertical, relative to the port's nominal direction
   double pitch_rad = 0.0;            ///< elevation change, relative to the nominal direction
   double insertion_m = 0.0;          ///< tip beyond the port along the shaft; ≤ 0 = withdrawn
   bool operator==(const InstrumentPose&) const = default;
@@ -182,13 +187,23 @@ class Simulation {
   /// The generated MJCF text (for debugging).
   const std::string& mjcf() const;
 
+  // ---- helpers for scenarios and tests (inverse kinematics on the robot model; not the controller) ----
+  /// Joint positions that put the camera at @p T_world_camera (damped least squares from @p q_seed).
+  /// @throws SimError if it does not converge to 1e-6 m / 1e-6 rad.
+  Eigen::VectorXd solveCameraPose(const Eigen::Isometry3d& T_world_camera, const Eigen::VectorXd& q_seed) const;
+  /// The scope pivoted about the trocar: start orientation turned by @p pan_rad about the optical y
+  /// axis, @p tilt_rad about optical x, @p roll_rad about the optical axis, then inserted
+  /// @p insertion_m along it. (0, 0, 0, 0) is q_initial.
+  Eigen::VectorXd configurationAboutTrocar(double insertion_m, double pan_rad = 0.0, double tilt_rad = 0.0,
+                                           double roll_rad = 0.0) const;
+
  private:
   struct Impl;
   std::unique_ptr<Impl> impl_;
 };
 
 /// The procedural tissue texture: multi-scale noise, mucosal folds and branching vessels, deterministic
-/// from @p seed. BGR 8 bit, @p size × @p size, tileable horizontally.
+/// from @p seed. BGR 8 bit, @p size × @p size.
 cv::Mat generateTissueTexture(int size, std::uint64_t seed);
 
 }  // namespace pivot::sim

@@ -1,0 +1,112 @@
+// `pivot sim-render`: one frame of the simulator, for inspection.
+#include "command.hpp"
+
+#include <pivot/sim/simulation.hpp>
+
+#include <opencv2/imgcodecs.hpp>
+
+#include <cstdio>
+#include <iostream>
+#include <memory>
+
+namespace pivot::apps {
+namespace {
+
+struct SimRenderOptions {
+  std::string q_text;
+  double insertion = 0.07;
+  double pan_deg = 0.0, tilt_deg = 0.0;
+  std::string camera = "endoscope";
+  std::string out;
+  std::string scope = "tilt";
+  std::string texture;
+  std::uint64_t seed = 1;
+  std::uint64_t texture_seed = 7;
+  int size = 480;
+  double phantom_rotation_deg = 0.0, phantom_tilt_deg = 0.0;
+  std::vector<double> instrument_insertion{-0.02, -0.02};
+  std::string save_texture, save_mjcf;
+};
+
+int runSimRender(const SimRenderOptions& o) {
+  sim::Options options;
+  options.scope = o.scope;
+  options.noise_seed = o.seed;
+  options.texture_seed = o.texture_seed;
+  options.texture_path = o.texture;
+  options.endoscope_size_px = o.size;
+  sim::Simulation simulation(options);
+
+  Eigen::VectorXd q;
+  if (o.q_text.empty()) {
+    q = simulation.configurationAboutTrocar(o.insertion, o.pan_deg * M_PI / 180.0, o.tilt_deg * M_PI / 180.0);
+  } else if (o.q_text == "start") {
+    q = simulation.options().q_initial;
+  } else {
+    const std::vector<double> values = parseDoubleList(o.q_text, "--q");
+    q = Eigen::Map<const Eigen::VectorXd>(values.data(), static_cast<Eigen::Index>(values.size()));
+  }
+  // Drive the arm there (the simulated FRI arm tracks the command) and let it settle.
+  if (!simulation.robot().commandJointPositions(q)) {
+    std::cerr << "pivot sim-render: the command was refused (wrong size or outside the joint limits)\n";
+    return 2;
+  }
+  simulation.setPhantomPose({o.phantom_rotation_deg * M_PI / 180.0, o.phantom_tilt_deg * M_PI / 180.0});
+  for (int k = 0; k < 2 && k < static_cast<int>(o.instrument_insertion.size()); ++k) {
+    simulation.setInstrumentPose(k, {0.0, 0.0, o.instrument_insertion[static_cast<std::size_t>(k)]});
+  }
+  simulation.step(3.0);  // long enough for any joint to arrive at its speed limit
+
+  cv::Mat image;
+  if (o.camera == "endoscope") {
+    image = simulation.renderEndoscope();
+  } else if (o.camera == "ideal") {
+    image = simulation.renderEndoscopeIdeal();
+  } else {
+    image = simulation.overviewImage();
+  }
+  if (!cv::imwrite(o.out, image)) {
+    std::cerr << "pivot sim-render: cannot write " << o.out << "\n";
+    return 1;
+  }
+  if (!o.save_texture.empty()) cv::imwrite(o.save_texture, simulation.tissueTexture());
+  if (!o.save_mjcf.empty()) {
+    if (FILE* f = std::fopen(o.save_mjcf.c_str(), "w")) {
+      std::fputs(simulation.mjcf().c_str(), f);
+      std::fclose(f);
+    }
+  }
+  const sim::GroundTruth truth = simulation.groundTruth();
+  const auto& p = truth.T_world_camera.translation();
+  std::printf("%s: %dx%d %s frame (GL: %s)\ncamera [m]: (%.6f, %.6f, %.6f)  insertion %.4f m  RCM deviation %.3f mm\n",
+              o.out.c_str(), image.cols, image.rows, o.camera.c_str(), simulation.glBackend().c_str(), p.x(), p.y(), p.z(),
+              truth.insertion_m, truth.rcm_deviation_m * 1e3);
+  return 0;
+}
+
+const Command sim_render_command{
+    "sim-render", "Render one simulator frame (endoscope with optics, ideal pinhole, or overview) to a PNG",
+    [](CLI::App& app) -> RunFunction {
+      auto o = std::make_shared<SimRenderOptions>();
+      app.add_option("--q", o->q_text, "joint positions q1,...,q7 (rad) or 'start'; default: pivot about the trocar");
+      app.add_option("--insert", o->insertion, "insertion beyond the trocar along the start axis (m), without --q");
+      app.add_option("--pan", o->pan_deg, "scope pan about the trocar (deg, optical y), without --q");
+      app.add_option("--tilt", o->tilt_deg, "scope tilt about the trocar (deg, optical x), without --q");
+      app.add_option("--camera", o->camera, "which image")->check(CLI::IsMember({"endoscope", "ideal", "overview"}));
+      app.add_option("--out", o->out, "output PNG")->required();
+      app.add_option("--scope", o->scope, "endoscope")->check(CLI::IsMember({"tilt", "straight"}));
+      app.add_option("--seed", o->seed, "sensor-noise seed");
+      app.add_option("--texture-seed", o->texture_seed, "procedural tissue texture seed");
+      app.add_option("--texture", o->texture, "use this image as the tissue texture");
+      app.add_option("--size", o->size, "raw endoscope frame size (px, square)");
+      app.add_option("--phantom-rotation", o->phantom_rotation_deg, "phantom rotation about the trocar's vertical (deg)");
+      app.add_option("--phantom-tilt", o->phantom_tilt_deg, "phantom tilt about world x through the trocar (deg)");
+      app.add_option("--instruments", o->instrument_insertion, "insertion of instrument 0 and 1 (m; <= 0 withdrawn)")
+          ->expected(2);
+      app.add_option("--save-texture", o->save_texture, "also write the tissue texture PNG");
+      app.add_option("--save-mjcf", o->save_mjcf, "also write the generated MJCF");
+      return [o] { return runSimRender(*o); };
+    }};
+
+}  // namespace
+}  // namespace pivot::apps

@@ -1,0 +1,137 @@
+#include "optics.hpp"
+
+#include <opencv2/imgproc.hpp>
+
+#include <algorithm>
+#include <cmath>
+#include <numbers>
+#include <random>
+
+namespace pivot::sim::detail {
+
+std::uint64_t splitmix64(std::uint64_t x) {
+  x += 0x9e3779b97f4a7c15ULL;
+  x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
+  x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
+  return x ^ (x >> 31);
+}
+
+bool undistortPixel(const cv::Matx33d& K, const cv::Matx<double, 1, 5>& D, cv::Point2d pixel, cv::Point2d& normalised) {
+  const double k1 = D(0), k2 = D(1), p1 = D(2), p2 = D(3), k3 = D(4);
+  const double xd = (pixel.x - K(0, 2)) / K(0, 0);
+  const double yd = (pixel.y - K(1, 2)) / K(1, 1);
+  double x = xd, y = yd;
+  for (int i = 0; i < 200; ++i) {
+    const double r2 = x * x + y * y;
+    const double radial = 1 + k1 * r2 + k2 * r2 * r2 + k3 * r2 * r2 * r2;
+    const double dx = 2 * p1 * x * y + p2 * (r2 + 2 * x * x);
+    const double dy = p1 * (r2 + 2 * y * y) + 2 * p2 * x * y;
+    const double ex = x * radial + dx - xd, ey = y * radial + dy - yd;
+    if (ex * ex + ey * ey < 1e-24) {
+      normalised = {x, y};
+      return true;
+    }
+    x = (xd - dx) / radial;
+    y = (yd - dy) / radial;
+  }
+  normalised = {x, y};
+  return false;
+}
+
+Optics::Optics(const OpticsConfig& config) : config_(config) {
+  const EndoscopeCameraModel& cam = config.camera;
+  const int W = cam.image_size.width, H = cam.image_size.height;
+  std::vector<cv::Point2d> rays(static_cast<std::size_t>(W) * static_cast<std::size_t>(H));
+  std::vector<char> inside(rays.size(), 0);
+  double extent = 0.0;
+  const double reach = cam.fov_radius_px + 2.0;
+  const cv::Matx33d K = cam.K;
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u) {
+      const std::size_t i = static_cast<std::size_t>(v) * static_cast<std::size_t>(W) + static_cast<std::size_t>(u);
+      const double rho = std::hypot(u - cam.fov_centre_px.x, v - cam.fov_centre_px.y);
+      if (rho > reach) continue;
+      cv::Point2d n;
+      if (config.lens_distortion) {
+        if (!undistortPixel(K, cam.D, {static_cast<double>(u), static_cast<double>(v)}, n)) continue;
+      } else {
+        n = {(u - K(0, 2)) / K(0, 0), (v - K(1, 2)) / K(1, 1)};
+      }
+      rays[i] = n;
+      inside[i] = 1;
+      extent = std::max({extent, std::abs(n.x), std::abs(n.y)});
+    }
+  if (extent <= 0.0) throw SimError("endoscope optics: the field of view is empty");
+  render_focal_ = config.render_scale * std::max(K(0, 0), K(1, 1));
+  const int side = static_cast<int>(std::ceil(2.0 * extent * render_focal_)) + 4;
+  render_size_ = {side, side};
+  // Fovy from the actual size, so the half-pixel convention is exact: tan(fovy/2) = (side/2) / f.
+  render_fovy_deg_ = 2.0 * std::atan(0.5 * side / render_focal_) * 180.0 / std::numbers::pi;
+
+  cv::Mat map_x(H, W, CV_32F, cv::Scalar(-10.0f)), map_y(H, W, CV_32F, cv::Scalar(-10.0f));
+  gain_.assign(rays.size(), 0);
+  for (int v = 0; v < H; ++v)
+    for (int u = 0; u < W; ++u) {
+      const std::size_t i = static_cast<std::size_t>(v) * static_cast<std::size_t>(W) + static_cast<std::size_t>(u);
+      if (!inside[i]) continue;
+      // Pixel centres of the GL render: column = f x + side/2 − 1/2; rows counted from the bottom.
+      const double col = render_focal_ * rays[i].x + 0.5 * side - 0.5;
+      const double row_top_down = render_focal_ * rays[i].y + 0.5 * side - 0.5;
+      map_x.at<float>(v, u) = static_cast<float>(col);
+      map_y.at<float>(v, u) = static_cast<float>(side - 1 - row_top_down);
+      const double rho = std::hypot(u - cam.fov_centre_px.x, v - cam.fov_centre_px.y);
+      const double edge = std::clamp(cam.fov_radius_px - rho + 0.5, 0.0, 1.0);  // antialiased field stop
+      const double t = std::min(1.0, rho / cam.fov_radius_px);
+      const double vignette = 1.0 - config.vignetting * std::pow(t, 2.5);
+      gain_[i] = static_cast<std::uint16_t>(std::lround(256.0 * edge * std::max(0.0, vignette)));
+    }
+  cv::convertMaps(map_x, map_y, map1_, map2_, CV_16SC2);
+
+  // Noise pool: one frame plus a margin; each frame reads it from a seeded offset.
+  const std::size_t frame_values = rays.size() * 3;
+  noise_period_ = 1u << 16;
+  noise_.resize(frame_values + noise_period_);
+  if (config.noise_sigma > 0.0) {
+    std::mt19937_64 engine(splitmix64(config.noise_seed));
+    auto uniform = [&engine] { return (static_cast<double>(engine() >> 11) + 0.5) * 0x1.0p-53; };
+    for (std::size_t k = 0; k < noise_.size(); ++k) {
+      const double g = std::sqrt(-2.0 * std::log(uniform())) * std::cos(2.0 * std::numbers::pi * uniform());
+      noise_[k] = static_cast<std::int16_t>(std::lround(std::clamp(g * config.noise_sigma, -100.0, 100.0)));
+    }
+  }
+}
+
+void Optics::apply(const cv::Mat& rgb_bottom_up, std::uint64_t frame_index, cv::Mat& out) const {
+  const cv::Size size = config_.camera.image_size;
+  cv::Mat warped;
+  cv::remap(rgb_bottom_up, warped, map1_, map2_, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar::all(0));
+  out.create(size, CV_8UC3);
+  const std::size_t offset =
+      config_.noise_sigma > 0.0 ? splitmix64(config_.noise_seed ^ splitmix64(frame_index)) % noise_period_ : 0;
+  const std::int16_t* noise = noise_.data() + offset;
+  const bool noisy = config_.noise_sigma > 0.0;
+  for (int v = 0; v < size.height; ++v) {
+    const std::uint8_t* src = warped.ptr<std::uint8_t>(v);
+    std::uint8_t* dst = out.ptr<std::uint8_t>(v);
+    const std::uint16_t* gain = gain_.data() + static_cast<std::size_t>(v) * static_cast<std::size_t>(size.width);
+    const std::int16_t* n = noise + static_cast<std::size_t>(v) * static_cast<std::size_t>(size.width) * 3;
+    for (int u = 0; u < size.width; ++u) {
+      const int g = gain[u];
+      for (int c = 0; c < 3; ++c) {
+        // RGB in, BGR out.
+        int value = (src[3 * u + 2 - c] * g + 128) >> 8;
+        if (noisy) value += n[3 * u + c];
+        dst[3 * u + c] = static_cast<std::uint8_t>(std::clamp(value, 0, 255));
+      }
+    }
+  }
+}
+
+cv::Mat Optics::toBgrTopDown(const cv::Mat& rgb_bottom_up) {
+  cv::Mat flipped, bgr;
+  cv::flip(rgb_bottom_up, flipped, 0);
+  cv::cvtColor(flipped, bgr, cv::COLOR_RGB2BGR);
+  return bgr;
+}
+
+}  // namespace pivot::sim::detail

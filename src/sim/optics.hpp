@@ -1,0 +1,56 @@
+#pragma once
+// The endoscope's optics as an image operation: the ideal pinhole render → the raw frame a Storz
+// camera head delivers. Everything per pixel is precomputed once (remap tables for the plumb_bob
+// distortion + principal point + fx ≠ fy, the FOV-circle and vignetting gain, a pool of seeded noise),
+// so a frame costs one remap and one pass.
+
+#include <pivot/sim/simulation.hpp>
+
+#include <opencv2/core.hpp>
+
+#include <cstdint>
+#include <vector>
+
+namespace pivot::sim::detail {
+
+struct OpticsConfig {
+  EndoscopeCameraModel camera;   ///< raw frame: size, K, D, FOV circle
+  bool lens_distortion = true;
+  double vignetting = 0.5;
+  double noise_sigma = 2.0;
+  std::uint64_t noise_seed = 1;
+  double render_scale = 1.0;     ///< render focal / raw centre focal
+};
+
+class Optics {
+ public:
+  explicit Optics(const OpticsConfig& config);
+  /// The ideal pinhole render needed: square, principal point at the centre.
+  cv::Size renderSize() const { return render_size_; }
+  double renderFovyDeg() const { return render_fovy_deg_; }
+  double renderFocalPx() const { return render_focal_; }
+  /// @p rgb_bottom_up: renderSize() RGB rows bottom to top (as glReadPixels gives them).
+  /// @p frame_index selects the noise of this frame. @p out: raw BGR frame.
+  void apply(const cv::Mat& rgb_bottom_up, std::uint64_t frame_index, cv::Mat& out) const;
+  /// The ideal render as a top-down BGR image.
+  static cv::Mat toBgrTopDown(const cv::Mat& rgb_bottom_up);
+
+ private:
+  OpticsConfig config_;
+  cv::Size render_size_;
+  double render_fovy_deg_ = 0.0;
+  double render_focal_ = 0.0;
+  cv::Mat map1_, map2_;          // fixed-point remap tables
+  std::vector<std::uint16_t> gain_;  // 8.8 fixed point per pixel
+  std::vector<std::int16_t> noise_;  // pool
+  std::size_t noise_period_ = 0;
+};
+
+/// Undistorts one pixel of a plumb_bob camera to normalised coordinates (fixed-point iteration to
+/// 1e-12). Returns false if it did not converge.
+bool undistortPixel(const cv::Matx33d& K, const cv::Matx<double, 1, 5>& D, cv::Point2d pixel, cv::Point2d& normalised);
+
+/// splitmix64: a tiny, well-mixed deterministic hash for seeds.
+std::uint64_t splitmix64(std::uint64_t x);
+
+}  // namespace pivot::sim::detail

@@ -1,0 +1,45 @@
+#pragma once
+// The MJCF text of the simulated world: the arm and the selected scope generated from pivot's URDF
+// (one source of truth), the endoscope camera and tip light at the optical frame, and the abdominal
+// phantom laid out around the trocar.
+
+#include <pivot/robot/endoscope.hpp>
+
+#include <Eigen/Geometry>
+
+#include <array>
+#include <string>
+#include <vector>
+
+namespace pivot::sim::detail {
+
+struct SceneSpec {
+  std::string urdf_path;
+  robot::EndoscopeLinks scope;
+  Eigen::Vector3d p_trocar_world;     ///< scope tip at q_initial
+  Eigen::Vector3d scope_axis_world;   ///< optical z at q_initial (unit), into the body
+  double endoscope_fovy_deg = 60.0;   ///< of the ideal pinhole render
+  int offscreen_width = 640, offscreen_height = 480;
+  int texture_size = 1024;
+  double light_intensity = 1.0;
+  int overview_width = 640, overview_height = 480;
+};
+
+/// Geometry the simulation needs besides the MJCF.
+struct SceneLayout {
+  double heading_rad = 0.0;                         ///< yaw of the phantom frame at rest
+  std::array<Eigen::Vector3d, 2> port_phantom;       ///< instrument ports in the phantom frame
+  std::array<Eigen::Vector3d, 2> instrument_axis_phantom;  ///< nominal instrument directions (unit)
+  double instrument_length = 0.36;                  ///< shaft length (m)
+};
+
+/// Geom groups: what each camera draws.
+inline constexpr int kGroupCommon = 0;
+inline constexpr int kGroupRobot = 1;
+inline constexpr int kGroupEndoscopeOnly = 2;   // inner face of the body wall (opaque)
+inline constexpr int kGroupOverviewOnly = 3;    // phantom shell, translucent body wall
+
+/// @throws SimError or robot::ModelError
+std::string buildMjcf(const SceneSpec& spec, SceneLayout& layout);
+
+}  // namespace pivot::sim::detail
