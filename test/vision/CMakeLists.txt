@@ -86,3 +86,7 @@ pivot_cli_data_test(circle_calibration_image storz_straight_calibration PASS "\"
   COMMAND pivot circle --json --camera ${calib}/ost.yaml --undistort ${calib}/left-0000.png)
 pivot_cli_data_test(preprocess_calibration_image storz_straight_calibration PASS "\"ok\":true"
   COMMAND pivot preprocess --json --camera ${calib}/ost.yaml ${calib}/left-0000.png --out ${cli_dir}/left-0000-processed.png)
+if(TARGET pivot::control)
+  pivot_cli_data_test(homography_task_error laparoscopy/sequence_240x320 PASS "\"e_v\":\\[[^]]+\\],\"e_w\":\\["
+    COMMAND pivot homography --json --K 386.172,390.572,164.881,135.814 ${seq}/frame_00.png ${seq}/frame_01.png)
+endif()
