@@ -129,7 +129,7 @@ void emitLink(std::ostringstream& out, const urdf::Link& link, const SceneSpec& 
     const double k = spec.light_intensity;
     out << pad << "  <light name=\"scope_light\" pos=\"0 0 0.001\" dir=\"0 0 1\" directional=\"false\" castshadow=\"false\""
         << " cutoff=\"85\" exponent=\"2\" attenuation=\"0.05 0 60\" ambient=\"" << num(0.02 * k) << " " << num(0.015 * k)
-        << " " << num(0.015 * k) << "\" diffuse=\"" << num(0.95 * k) << " " << num(0.92 * k) << " " << num(0.88 * k)
+        << " " << num(0.015 * k) << "\" diffuse=\"" << num(1.5 * k) << " " << num(1.45 * k) << " " << num(1.4 * k)
         << "\" specular=\"" << num(0.25 * k) << " " << num(0.25 * k) << " " << num(0.25 * k) << "\"/>\n";
   }
   for (const auto& child : link.child_links) {
@@ -210,6 +210,9 @@ void emitMesh(std::ostringstream& out, const std::string& name, const Mesh& mesh
 constexpr double kX0 = -0.09, kX1 = 0.31, kHalfWidth = 0.16;
 constexpr double kCentreX = 0.11;
 constexpr double kFloorDepth = 0.125;  // mean floor below the trocar
+// The texture spans (x1 − x0) / repeat = 0.13 m of tissue: ~0.13 mm per texel at 1024 px, fine enough for
+// a close-up at 3–6 cm; the period is wider than any close-up view.
+constexpr double kTextureRepeat = 3.0;
 
 /// The body wall's inner surface: a shallow dome through the trocar (z = 0 at the origin).
 double ceilingHeight(double x, double y) {
@@ -264,7 +267,8 @@ Mesh colonMesh() {
   };
   // u along the tube, v around it: ∂u × ∂v points outwards for this parametrisation (flip = false
   // would point inwards), checked by the sign of (∂u × ∂v) · radial.
-  Mesh mesh = gridMesh(segments, around, f, {6.0, 0.5}, true);
+  // Texture scale as on the floor: the tube is ~0.4 m long and ~0.1 m around.
+  Mesh mesh = gridMesh(segments, around, f, {kTextureRepeat, kTextureRepeat * 0.25}, true);
   return mesh;
 }
 
@@ -304,7 +308,7 @@ std::string buildMjcf(const SceneSpec& spec, SceneLayout& layout) {
     const double side = k == 0 ? 1.0 : -1.0;
     const double px = 0.045, py = side * 0.105;
     layout.port_phantom[static_cast<std::size_t>(k)] = Eigen::Vector3d(px, py, ceilingHeight(px, py));
-    const Eigen::Vector3d target(0.17, -side * 0.01, -0.085);
+    const Eigen::Vector3d target(0.125, -side * 0.012, -0.105);
     layout.instrument_axis_phantom[static_cast<std::size_t>(k)] =
         (target - layout.port_phantom[static_cast<std::size_t>(k)]).normalized();
   }
@@ -337,7 +341,7 @@ std::string buildMjcf(const SceneSpec& spec, SceneLayout& layout) {
                           const double x = kX0 + u * (kX1 - kX0), y = -kHalfWidth + v * 2 * kHalfWidth;
                           return Eigen::Vector3d(x, y, floorHeight(x, y));
                         },
-                        {1.0, 2 * kHalfWidth / (kX1 - kX0)}, false);
+                        {kTextureRepeat, kTextureRepeat * 2 * kHalfWidth / (kX1 - kX0)}, false);
   thicken(floor, {0, 0, -0.004});
   emitMesh(out, "organ_floor", floor);
   Mesh colon = colonMesh();
@@ -347,7 +351,7 @@ std::string buildMjcf(const SceneSpec& spec, SceneLayout& layout) {
                             const double x = kX0 + u * (kX1 - kX0), y = -kHalfWidth + v * 2 * kHalfWidth;
                             return Eigen::Vector3d(x, y, ceilingHeight(x, y));
                           },
-                          {1.3, 1.3 * 2 * kHalfWidth / (kX1 - kX0)}, true);
+                          {kTextureRepeat, kTextureRepeat * 2 * kHalfWidth / (kX1 - kX0)}, true);
   thicken(ceiling, {0, 0, 0.004});
   emitMesh(out, "ceiling", ceiling);
   // Four side walls from the floor edge up to the ceiling edge, facing inwards.
@@ -366,7 +370,7 @@ std::string buildMjcf(const SceneSpec& spec, SceneLayout& layout) {
                            const double z0 = floorHeight(p.x(), p.y()) - 0.01, z1 = ceilingHeight(p.x(), p.y()) + 0.005;
                            return Eigen::Vector3d(p.x(), p.y(), z0 + v * (z1 - z0));
                          },
-                         {length / 0.4, 0.4}, true);
+                         {kTextureRepeat * length / (kX1 - kX0), kTextureRepeat * 0.15 / (kX1 - kX0)}, true);
     // Outward-facing offset for the shell.
     const Eigen::Vector2d d = (b - a).normalized();
     thicken(wall, Eigen::Vector3d(d.y(), -d.x(), 0) * 0.004);

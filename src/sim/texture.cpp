@@ -88,15 +88,16 @@ cv::Mat generateTissueTexture(int size, std::uint64_t seed) {
   const cv::Mat shade = fractalNoise(size, random, 6, 7, 0.6);
   const cv::Mat fat = fractalNoise(size, random, 4, 5, 0.5);
   const cv::Mat grain = fractalNoise(size, random, std::max(8, size / 8), 3, 0.7);
+  const cv::Mat mottle = fractalNoise(size, random, std::max(8, size / 24), 2, 0.6);  // 1–2 mm mucosal pattern
 
   // Vessels: a few large trees, many small ones, then capillaries.
   cv::Mat vessels(size, size, CV_32F, cv::Scalar(0));
-  const int large = 5, medium = 22, small = 160;
+  const int large = 5, medium = 60, small = 500;
   for (int i = 0; i < large + medium + small; ++i) {
     const double width = (i < large ? random.uniform(5.0, 9.0) : i < large + medium ? random.uniform(2.2, 4.0)
                                                                                      : random.uniform(0.9, 1.8)) *
                          scale;
-    const double length = (i < large ? 600.0 : i < large + medium ? 260.0 : 80.0) * scale;
+    const double length = (i < large ? 600.0 : i < large + medium ? 200.0 : 60.0) * scale;
     drawVessel(vessels, random, {random.uniform(0, size), random.uniform(0, size)}, random.uniform(0, 2 * std::numbers::pi),
                width, length, i < large ? 0 : 2);
   }
@@ -104,11 +105,11 @@ cv::Mat generateTissueTexture(int size, std::uint64_t seed) {
 
   // Glandular speckle: small dark and bright dots.
   cv::Mat speckle(size, size, CV_32F, cv::Scalar(0));
-  const int dots = static_cast<int>(9000 * scale * scale);
+  const int dots = static_cast<int>(14000 * scale * scale);
   for (int i = 0; i < dots; ++i) {
     const cv::Point c(cvRound(random.uniform(0, size) * 16), cvRound(random.uniform(0, size) * 16));
     const double value = random.uniform() < 0.6 ? -1.0 : 1.0;
-    cv::circle(speckle, c, cvRound(random.uniform(0.6, 2.2) * scale * 16), cv::Scalar(value), cv::FILLED, cv::LINE_AA, 4);
+    cv::circle(speckle, c, cvRound(random.uniform(0.8, 3.5) * scale * 16), cv::Scalar(value), cv::FILLED, cv::LINE_AA, 4);
   }
   cv::GaussianBlur(speckle, speckle, cv::Size(0, 0), 0.7 * scale + 0.2);
 
@@ -119,6 +120,7 @@ cv::Mat generateTissueTexture(int size, std::uint64_t seed) {
     const float* s = shade.ptr<float>(r);
     const float* f = fat.ptr<float>(r);
     const float* g = grain.ptr<float>(r);
+    const float* mo = mottle.ptr<float>(r);
     const float* v = vessels.ptr<float>(r);
     const float* d = speckle.ptr<float>(r);
     for (int c = 0; c < size; ++c) {
@@ -130,7 +132,7 @@ cv::Mat generateTissueTexture(int size, std::uint64_t seed) {
       R = R * (1 - fa) + 238 * fa;
       G = G * (1 - fa) + 190 * fa;
       B = B * (1 - fa) + 138 * fa;
-      const double brightness = 1.0 + 0.38 * s[c] + 0.12 * g[c] + 0.10 * d[c];
+      const double brightness = 1.0 + 0.35 * s[c] + 0.3 * mo[c] + 0.2 * g[c] + 0.25 * d[c];
       R *= brightness;
       G *= brightness;
       B *= brightness;

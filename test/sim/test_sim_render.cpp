@@ -1,0 +1,213 @@
+// Rendering and optics: frames at 30 Hz, the field of view where the optics put it, determinism,
+// repositioning and instruments in the image, and enough texture for a homography.
+#include <pivot/sim/simulation.hpp>
+
+#ifdef PIVOT_SIM_TEST_HAS_VISION
+#include <pivot/vision/camera_model.hpp>
+#include <pivot/vision/fov_circle.hpp>
+#include <pivot/vision/homography.hpp>
+#include <pivot/vision/preprocess.hpp>
+#endif
+
+#include <opencv2/calib3d.hpp>
+#include <opencv2/core/eigen.hpp>
+#include <opencv2/imgproc.hpp>
+
+#include <gtest/gtest.h>
+
+namespace pivot::sim {
+namespace {
+
+Options testOptions() {
+  Options o;  // defaults: tilt scope, 480 × 480 raw frame, texture seed 7, noise seed 1
+  return o;
+}
+
+/// Puts the scope 7 cm past the trocar (plus an offset) and lets the arm arrive.
+void driveTo(Simulation& sim, double insertion, double pan = 0.0, double tilt = 0.0) {
+  ASSERT_TRUE(sim.robot().commandJointPositions(sim.configurationAboutTrocar(insertion, pan, tilt)));
+  sim.step(2.0);
+}
+
+double meanAbsDiff(const cv::Mat& a, const cv::Mat& b) {
+  return cv::norm(a, b, cv::NORM_L1) / static_cast<double>(a.total() * a.channels());
+}
+
+TEST(SimRender, FramesAreCapturedAt30HzWithTheirTime) {
+  Simulation sim(testOptions());
+  servo::Frame first;
+  ASSERT_TRUE(sim.endoscopeCamera().latestFrame(first));
+  EXPECT_EQ(first.sequence, 1u);
+  EXPECT_EQ(first.time_s, 0.0);
+  EXPECT_EQ(first.image.size(), sim.endoscopeCameraModel().image_size);
+  EXPECT_EQ(first.image.type(), CV_8UC3);
+  sim.step(1.0);
+  servo::Frame later;
+  ASSERT_TRUE(sim.endoscopeCamera().latestFrame(later));
+  EXPECT_EQ(later.sequence, 31u);  // t = 0, 1/30, ..., 30/30
+  EXPECT_LE(later.time_s, sim.time());
+  EXPECT_GT(later.time_s, sim.time() - 1.0 / 30.0);
+  servo::Frame again;
+  ASSERT_TRUE(sim.endoscopeCamera().latestFrame(again));
+  EXPECT_EQ(again.sequence, later.sequence);
+  EXPECT_FALSE(sim.glBackend().empty());
+  std::printf("GL backend: %s\n", sim.glBackend().c_str());
+}
+
+TEST(SimRender, FieldOfViewIsWhereTheOpticsPutIt) {
+#ifndef PIVOT_SIM_TEST_HAS_VISION
+  GTEST_SKIP() << "pivot::vision not built: its circle detector is the reference here";
+#else
+  Simulation sim(testOptions());
+  driveTo(sim, 0.07);
+  const cv::Mat frame = sim.renderEndoscope();
+  const EndoscopeCameraModel& camera = sim.endoscopeCameraModel();
+  const vision::CircleDetection detection = vision::detectCircle(frame);
+  ASSERT_TRUE(detection.found);
+  EXPECT_NEAR(detection.circle.center_x, camera.fov_centre_px.x, 2.0);
+  EXPECT_NEAR(detection.circle.center_y, camera.fov_centre_px.y, 2.0);
+  EXPECT_NEAR(detection.circle.radius, camera.fov_radius_px, 2.0);
+  // Black outside (noise only), lit inside.
+  const cv::Mat mask = vision::circleMask(frame.size(), {camera.fov_centre_px.x, camera.fov_centre_px.y, camera.fov_radius_px + 3});
+  cv::Mat outside_mask;
+  cv::bitwise_not(mask, outside_mask);
+  EXPECT_LT(cv::mean(frame, outside_mask)[1], 3.0);
+  EXPECT_GT(cv::mean(frame, mask)[2], 40.0);
+#endif
+}
+
+TEST(SimRender, SameSeedSameBytesOtherSeedOtherNoiseOnly) {
+  auto capture = [](std::uint64_t noise_seed, double sigma) {
+    Options o = testOptions();
+    o.noise_seed = noise_seed;
+    o.noise_sigma = sigma;
+    Simulation sim(o);
+    driveTo(sim, 0.06, 0.05, 0.0);
+    sim.setInstrumentPath(0, {{2.1, {0.0, 0.0, 0.14}}, {2.5, {0.1, 0.05, 0.16}}});
+    sim.step(0.4);
+    servo::Frame frame;
+    EXPECT_TRUE(sim.endoscopeCamera().latestFrame(frame));
+    return frame.image.clone();
+  };
+  const cv::Mat a = capture(1, 2.0), b = capture(1, 2.0), c = capture(2, 2.0);
+  EXPECT_EQ(cv::norm(a, b, cv::NORM_INF), 0.0) << "same seed must give byte-identical frames";
+  EXPECT_GT(cv::norm(a, c, cv::NORM_INF), 0.0);
+  const double noise_difference = meanAbsDiff(a, c);
+  EXPECT_GT(noise_difference, 0.5);
+  EXPECT_LT(noise_difference, 4.0);  // |n1 − n2| for σ = 2: mean ≈ 2.3 (less where clipped at 0)
+  // Without noise the seeds agree exactly: the seed changes the noise and nothing else.
+  EXPECT_EQ(cv::norm(capture(1, 0.0), capture(2, 0.0), cv::NORM_INF), 0.0);
+}
+
+TEST(SimRender, RotatingThePhantomChangesTheViewNotTheTrocar) {
+  Simulation sim(testOptions());
+  driveTo(sim, 0.07);
+  const cv::Mat before = sim.renderEndoscope();
+  const Eigen::Vector3d trocar = sim.groundTruth().p_trocar_world;
+  sim.setPhantomPose({10.0 * M_PI / 180.0, 0.0});  // CCW
+  const cv::Mat ccw = sim.renderEndoscope();
+  EXPECT_GT(meanAbsDiff(before, ccw), 8.0);
+  EXPECT_LT((sim.groundTruth().p_trocar_world - trocar).norm(), 1e-12);
+  sim.setPhantomPose({0.0, 5.0 * M_PI / 180.0});  // tilt
+  EXPECT_GT(meanAbsDiff(before, sim.renderEndoscope()), 4.0);
+  EXPECT_LT((sim.groundTruth().p_trocar_world - trocar).norm(), 1e-12);
+  sim.setPhantomPose({});
+  EXPECT_EQ(cv::norm(before, sim.renderEndoscope(), cv::NORM_INF), 0.0);
+}
+
+TEST(SimRender, MovingAnInstrumentChangesPixelsOnlyWhereItIs) {
+  Simulation sim(testOptions());
+  driveTo(sim, 0.07);
+  const EndoscopeCameraModel& camera = sim.endoscopeCameraModel();
+  const cv::Mat without = sim.renderEndoscope();
+
+  // Insert instrument 0 until its tip is well inside the field of view (ground truth + calibration).
+  auto project = [&](const std::vector<cv::Point3d>& world, std::vector<cv::Point2d>& pixels, std::vector<double>& depth) {
+    const GroundTruth truth = sim.groundTruth();
+    const Eigen::Isometry3d T_cw = truth.T_world_camera.inverse();
+    std::vector<cv::Point3d> in_camera;
+    depth.clear();
+    for (const auto& p : world) {
+      const Eigen::Vector3d c = T_cw * Eigen::Vector3d(p.x, p.y, p.z);
+      in_camera.emplace_back(c.x(), c.y(), c.z());
+      depth.push_back(c.z());
+    }
+    cv::projectPoints(in_camera, cv::Vec3d::zeros(), cv::Vec3d::zeros(), cv::Mat(camera.K), cv::Mat(camera.D), pixels);
+  };
+  double chosen = -1.0;
+  for (double insertion = 0.08; insertion <= 0.25 && chosen < 0; insertion += 0.005) {
+    sim.setInstrumentPose(0, {0.0, 0.0, insertion});
+    const Eigen::Vector3d tip = sim.groundTruth().T_world_instrument_tip[0].translation();
+    std::vector<cv::Point2d> px;
+    std::vector<double> z;
+    project({{tip.x(), tip.y(), tip.z()}}, px, z);
+    if (z[0] > 0.01 && cv::norm(px[0] - camera.fov_centre_px) < 0.6 * camera.fov_radius_px) chosen = insertion;
+  }
+  ASSERT_GT(chosen, 0.0) << "instrument 0 never reaches the middle of the view";
+  const cv::Mat with = sim.renderEndoscope();
+
+  // Silhouette of the instrument: the shaft (radius 2.5 mm, jaws within 5 mm) projected and widened.
+  const Eigen::Isometry3d tip = sim.groundTruth().T_world_instrument_tip[0];
+  cv::Mat silhouette(with.size(), CV_8U, cv::Scalar(0));
+  for (double s = -0.004; s < 0.30; s += 0.001) {
+    const Eigen::Vector3d p = tip * Eigen::Vector3d(0, 0, -s);
+    std::vector<cv::Point2d> px;
+    std::vector<double> z;
+    project({{p.x(), p.y(), p.z()}}, px, z);
+    if (z[0] < 0.003) continue;
+    const double radius_px = 0.005 * camera.K(0, 0) / z[0] + 3.0;
+    if (std::abs(px[0].x) > 4 * with.cols || std::abs(px[0].y) > 4 * with.rows) continue;
+    cv::circle(silhouette, cv::Point(cvRound(px[0].x), cvRound(px[0].y)), cvRound(radius_px), cv::Scalar(255), cv::FILLED);
+  }
+  cv::Mat difference, changed;
+  cv::absdiff(with, without, difference);
+  cv::cvtColor(difference, difference, cv::COLOR_BGR2GRAY);
+  cv::threshold(difference, changed, 0, 255, cv::THRESH_BINARY);
+  const int changed_pixels = cv::countNonZero(changed);
+  cv::Mat outside;
+  cv::bitwise_and(changed, ~silhouette, outside);
+  EXPECT_GT(changed_pixels, 500) << "the instrument should be visible";
+  EXPECT_EQ(cv::countNonZero(outside), 0) << "pixels changed away from the instrument (of " << changed_pixels << ")";
+}
+
+TEST(SimRender, NearbyViewsGiveAHomographyWithManyInliers) {
+#ifndef PIVOT_SIM_TEST_HAS_VISION
+  GTEST_SKIP() << "pivot::vision not built";
+#else
+  Simulation sim(testOptions());
+  const EndoscopeCameraModel& c = sim.endoscopeCameraModel();
+  Eigen::Matrix3d K;
+  cv::cv2eigen(cv::Mat(c.K), K);
+  vision::Vector5d D;
+  for (int i = 0; i < 5; ++i) D[i] = c.D(i);
+  const vision::CameraModel camera = vision::makeCameraModel(K, D, c.image_size, "sim");
+  vision::Preprocessor preprocessor(camera);
+  const vision::HomographyEstimator estimator;  // SIFT, ratio 0.7
+  auto working = [&](double insertion, double pan, double tilt) {
+    driveTo(sim, insertion, pan, tilt);
+    vision::ProcessedFrame processed;
+    EXPECT_EQ(preprocessor.process(sim.renderEndoscope(), processed), vision::PreprocessStatus::Ok);
+    EXPECT_EQ(processed.image.size(), cv::Size(320, 240));
+    return processed.image.clone();
+  };
+  // 3 mm deeper and about 2 mm sideways at the tip.
+  const cv::Mat a = working(0.07, 0.0, 0.0);
+  const cv::Mat b = working(0.073, 0.03, -0.02);
+  const vision::ViewFeatures fa = estimator.describe(a), fb = estimator.describe(b);
+  const vision::HomographyResult result = estimator.estimate(fa, fb);
+  std::printf("features %d / %d, matches %d, inliers %d, MPD %.1f px\n", result.target_features,
+              result.current_features, result.matches, result.inliers, result.mpd_px);
+  ASSERT_TRUE(result.ok()) << vision::toString(result.status);
+  EXPECT_GE(result.inliers, 100);
+#endif
+}
+
+TEST(SimRender, OverviewShowsTheScene) {
+  Simulation sim(testOptions());
+  const cv::Mat overview = sim.overviewImage();
+  EXPECT_EQ(overview.size(), cv::Size(sim.options().overview_width_px, sim.options().overview_height_px));
+  EXPECT_GT(cv::mean(overview)[0], 15.0);
+}
+
+}  // namespace
+}  // namespace pivot::sim
