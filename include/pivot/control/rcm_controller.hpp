@@ -132,8 +132,8 @@ struct RcmStepInput {
   RcmMode mode = RcmMode::Error;
 };
 
-/// Output of one control step. On a refused step: status says why, qd/dq/lambda_dot are 0, q_command = q,
-/// and the diagnostic fields computed before the refusal are filled (the rest are 0).
+/// Output of one control step. On a refused step: status says why, qd/dq/lambda_dot/velocity_scale are 0,
+/// q_command = q, and the diagnostic fields computed before the refusal are filled (the rest are 0).
 struct RcmStepOutput {
   RcmStatus status = RcmStatus::NotInitialised;
   Vector7d qd = Vector7d::Zero();         ///< q̇ after limits (rad/s)
