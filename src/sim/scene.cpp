@@ -254,7 +254,7 @@ Eigen::Vector3d colonCentre(double s) {
 double colonRadius(double s) { return 0.015 * (1.0 + 0.12 * std::sin(2 * kPi * 16.0 * s)); }
 
 Mesh colonMesh() {
-  const int segments = 200, around = 28;
+  const int segments = 160, around = 24;
   auto f = [](double s, double t) {
     const double h = 1e-3;
     const Eigen::Vector3d c = colonCentre(s);
@@ -336,13 +336,13 @@ std::string buildMjcf(const SceneSpec& spec, SceneLayout& layout) {
   out << "    <material name=\"room_floor\" texture=\"floor\" texrepeat=\"8 8\" specular=\"0.1\"/>\n";
 
   // Organ floor, the colon tube, the side walls and the body wall's inner face.
-  Mesh floor = gridMesh(150, 120,
+  Mesh floor = gridMesh(120, 96,
                         [](double u, double v) {
                           const double x = kX0 + u * (kX1 - kX0), y = -kHalfWidth + v * 2 * kHalfWidth;
                           return Eigen::Vector3d(x, y, floorHeight(x, y));
                         },
                         {kTextureRepeat, kTextureRepeat * 2 * kHalfWidth / (kX1 - kX0)}, false);
-  thicken(floor, {0, 0, -0.004});
+  // thicken(floor, {0, 0, -0.004});
   emitMesh(out, "organ_floor", floor);
   Mesh colon = colonMesh();
   emitMesh(out, "colon", colon);
@@ -352,7 +352,7 @@ std::string buildMjcf(const SceneSpec& spec, SceneLayout& layout) {
                             return Eigen::Vector3d(x, y, ceilingHeight(x, y));
                           },
                           {kTextureRepeat, kTextureRepeat * 2 * kHalfWidth / (kX1 - kX0)}, true);
-  thicken(ceiling, {0, 0, 0.004});
+  // thicken(ceiling, {0, 0, 0.004});
   emitMesh(out, "ceiling", ceiling);
   // Four side walls from the floor edge up to the ceiling edge, facing inwards.
   const std::array<std::array<Eigen::Vector2d, 2>, 4> edges = {{

@@ -1,0 +1,109 @@
+// The simulator's per-frame cost and real-time factor.
+//   build-sim/bench/bench_sim --benchmark_counters_tabular=true
+// Goal (issue 5): render + optics ≤ 10 ms per frame. Camera 30 Hz, control 200 Hz, physics 1 kHz.
+#include <pivot/sim/simulation.hpp>
+
+#include <benchmark/benchmark.h>
+
+#include <ctime>
+
+namespace {
+/// CPU time of the whole process (all threads, llvmpipe's rasteriser threads included), seconds.
+double processCpuSeconds() {
+  timespec t{};
+  clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
+  return static_cast<double>(t.tv_sec) + 1e-9 * static_cast<double>(t.tv_nsec);
+}
+}  // namespace
+
+namespace {
+
+pivot::sim::Options benchOptions(benchmark::State& state) {
+  pivot::sim::Options o;
+  o.endoscope_size_px = static_cast<int>(state.range(0));
+  return o;
+}
+
+/// Puts the scope 7 cm in with an instrument in view (a typical frame).
+void typicalView(pivot::sim::Simulation& sim) {
+  sim.robot().commandJointPositions(sim.configurationAboutTrocar(0.07, 0.05, 0.0));
+  sim.setInstrumentPose(0, {0.0, 0.0, 0.15});
+  sim.step(2.0);
+  (void)sim.renderEndoscope();  // GL context, texture upload
+}
+
+void BM_EndoscopeRenderPlusOptics(benchmark::State& state) {
+  pivot::sim::Simulation sim(benchOptions(state));
+  typicalView(sim);
+  const double cpu0 = processCpuSeconds();
+  for (auto _ : state) {
+    sim.step(0.001);  // a new noise frame each time
+    benchmark::DoNotOptimize(sim.renderEndoscope().data);
+  }
+  state.counters["raw_px"] = static_cast<double>(state.range(0));
+  // Load-independent cost: CPU of all threads per frame (wall time ≈ this / cores on an idle machine).
+  state.counters["process_cpu_ms"] = 1e3 * (processCpuSeconds() - cpu0) / static_cast<double>(state.iterations());
+  state.SetLabel(sim.glBackend());
+}
+BENCHMARK(BM_EndoscopeRenderPlusOptics)->Arg(480)->Arg(400)->Arg(320)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_EndoscopeIdealRenderOnly(benchmark::State& state) {
+  pivot::sim::Simulation sim(benchOptions(state));
+  typicalView(sim);
+  const double cpu0 = processCpuSeconds();
+  for (auto _ : state) benchmark::DoNotOptimize(sim.renderEndoscopeIdeal().data);
+  state.counters["process_cpu_ms"] = 1e3 * (processCpuSeconds() - cpu0) / static_cast<double>(state.iterations());
+  state.SetLabel(sim.glBackend());
+}
+BENCHMARK(BM_EndoscopeIdealRenderOnly)->Arg(480)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+void BM_OverviewRender(benchmark::State& state) {
+  pivot::sim::Simulation sim(benchOptions(state));
+  typicalView(sim);
+  (void)sim.overviewImage();
+  for (auto _ : state) benchmark::DoNotOptimize(sim.overviewImage().data);
+}
+BENCHMARK(BM_OverviewRender)->Arg(480)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+/// One simulated second: 1000 physics steps, a joint command every 5 ms (200 Hz, a slow sweep of A1),
+/// the newest camera frame fetched 30 times (each one rendered with optics), an instrument path.
+void BM_RealTimeFactor(benchmark::State& state) {
+  pivot::sim::Simulation sim(benchOptions(state));
+  typicalView(sim);
+  sim.setInstrumentPath(1, {{sim.time(), {0.0, 0.0, 0.05}}, {sim.time() + 1e6, {0.0, 0.0, 0.05}}});
+  Eigen::VectorXd q = sim.robot().readJointState().position;
+  double simulated = 0.0;
+  pivot::servo::Frame frame;
+  const double cpu0 = processCpuSeconds();
+  for (auto _ : state) {
+    const double start = sim.time();
+    for (int k = 1; k <= 200; ++k) {
+      q[0] += 1e-4;
+      sim.robot().commandJointPositions(q);
+      sim.advanceTo(start + 0.005 * k);
+      if ((k * 3) % 20 < 3) sim.endoscopeCamera().latestFrame(frame);  // 30 per second
+    }
+    simulated += sim.time() - start;
+    benchmark::DoNotOptimize(frame.image.data);
+  }
+  state.counters["simulated_s"] = simulated;
+  state.counters["real_time_factor"] = benchmark::Counter(simulated, benchmark::Counter::kIsRate);
+  state.counters["frames"] = static_cast<double>(frame.sequence);
+  // Real-time factor on an otherwise idle machine with all cores: simulated time / process CPU time × cores is
+  // an upper bound; simulated / CPU is the single-core figure.
+  state.counters["rtf_per_cpu_core"] = simulated / (processCpuSeconds() - cpu0);
+}
+BENCHMARK(BM_RealTimeFactor)->Arg(480)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(3.0);
+
+/// Physics only (no frames): the 1 kHz arm integration, phantom and instrument updates.
+void BM_PhysicsOnly(benchmark::State& state) {
+  pivot::sim::Simulation sim(benchOptions(state));
+  for (auto _ : state) sim.step(1.0);
+  state.counters["real_time_factor"] =
+      benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
+}
+BENCHMARK(BM_PhysicsOnly)->Arg(480)->Unit(benchmark::kMillisecond)->UseRealTime();
+
+}  // namespace
+
+BENCHMARK_MAIN();
