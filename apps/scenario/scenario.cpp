@@ -97,8 +97,8 @@ class Runner {
     const int close_up_a = capture("close-up A");
     drive({.wx = -0.05, .wz = 0.08, .duration_s = 1.6});
     const int close_up_b = capture("close-up B (further examination)");
-    drive({.vz = -0.012, .duration_s = 2.0});
-    drive({.wx = -0.06, .wy = 0.13, .duration_s = 2.2});
+    drive({.vz = -0.025, .duration_s = 2.0});
+    drive({.wx = -0.05, .wy = 0.12, .duration_s = 2.5});
     const int tool_area = capture("tool-insertion area");
     (void)close_up_b;
 
@@ -133,7 +133,9 @@ class Runner {
     (void)tool_area;
 
     sim_.resetLimitViolations();
+    snapshots_.emplace_back("servo_start.png", sim_.renderEndoscope());
     const ServoOutcome outcome = servo(target, true);
+    snapshots_.emplace_back("servo_end.png", sim_.renderEndoscope());
     const sim::LimitViolations violations = sim_.limitViolations();
     m.limit_violations = violations.position + violations.velocity + violations.rejected;
 
@@ -163,6 +165,8 @@ class Runner {
     m.rcm_std_mm = 1e3 * std::sqrt(std::max(0.0, sum_sq / n - (sum / n) * (sum / n)));
     m.vertex_switch_times_s = switch_times_;
     m.samples = std::move(samples_);
+    m.snapshots = std::move(snapshots_);
+    m.graph = std::make_shared<servo::ViewGraph>(graph);
     m.simulated_time_s = sim_.time();
     if (outcome.state != SessionState::Converged) {
       m.failure = std::string("servo ended ") + servo::toString(outcome.state) +
@@ -259,7 +263,11 @@ class Runner {
     if (!r) throw std::runtime_error("capture of the " + label + " view refused: " + servo::describe(r.reason));
     const sim::GroundTruth gt = sim_.groundTruth();
     session_.annotateView(r.vertex, gt.T_world_camera, gt.T_world_phantom.inverse() * gt.T_world_camera);
-    say("captured view " + std::to_string(r.vertex) + ": " + label);
+    std::string links;
+    for (const servo::Edge& e : session_.graphSnapshot().edges()) {
+      if (e.b == r.vertex) links += " " + std::to_string(e.a) + "(" + std::to_string(e.inliers) + " inliers)";
+    }
+    say("captured view " + std::to_string(r.vertex) + ": " + label + "; linked to" + (links.empty() ? " nothing" : links));
     return r.vertex;
   }
 
@@ -270,10 +278,10 @@ class Runner {
     for (int i = 0; i < 2; ++i) {
       std::vector<sim::InstrumentWaypoint> path;
       path.push_back({t0, {0.0, 0.0, 0.0}});
-      path.push_back({t0 + 1.5, {jitter(rng), jitter(rng), 0.09}});  // inserted
-      for (int k = 1; k <= 16; ++k) {  // "moving rings": back and forth in front of the camera
-        const double phase = k * 0.9 + i;
-        path.push_back({t0 + 1.5 + k * 1.2, {0.12 * std::sin(phase), 0.06 * std::cos(phase), 0.08 + 0.02 * std::sin(2 * phase)}});
+      path.push_back({t0 + 1.5, {jitter(rng), jitter(rng), 0.15}});  // inserted down to the organs
+      for (int k = 1; k <= 30; ++k) {  // "moving rings": the tips wander over the organ surface
+        const double phase = k * 0.9 + 2.0 * i + jitter(rng);
+        path.push_back({t0 + 1.5 + k * 0.8, {0.10 * std::sin(phase), 0.06 * std::cos(phase), 0.145 + 0.015 * std::sin(2 * phase)}});
       }
       sim_.setInstrumentPath(i, std::move(path));
     }
@@ -348,6 +356,7 @@ class Runner {
   std::uint64_t last_sequence_ = 0;
   std::vector<Sample> samples_;
   std::vector<double> switch_times_;
+  std::vector<std::pair<std::string, cv::Mat>> snapshots_;
 };
 
 nlohmann::json metricsJson(const Metrics& m) {
@@ -395,6 +404,10 @@ void writeResults(const Metrics& m, const fs::path& dir, bool figures) {
     csv << ',' << s.camera_position.x() << ',' << s.camera_position.y() << ',' << s.camera_position.z() << '\n';
   }
   writeText(dir / "timeseries.csv", csv.str());
+  for (const auto& [file, image] : m.snapshots) {
+    if (!image.empty()) cv::imwrite((dir / file).string(), image);
+  }
+  if (m.graph) m.graph->save((dir / "graph").string());
   if (!figures || m.samples.empty()) return;
 
   std::vector<double> t, rcm, mpd;

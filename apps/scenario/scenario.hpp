@@ -9,6 +9,8 @@
 
 #include <cstdint>
 #include <functional>
+#include <memory>
+#include <utility>
 #include <string>
 #include <vector>
 
@@ -60,6 +62,8 @@ struct Metrics {
   double simulated_time_s = 0;         ///< total simulated time of the run
   std::vector<double> vertex_switch_times_s;
   std::vector<Sample> samples;
+  std::vector<std::pair<std::string, cv::Mat>> snapshots;  ///< endoscope frames at servo start and end
+  std::shared_ptr<servo::ViewGraph> graph;                 ///< the graph built (saved to DIR/NAME/graph)
 };
 
 /// Runs one scenario; writes metrics.json, timeseries.csv and figures when options.out_dir is set.

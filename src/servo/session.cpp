@@ -56,7 +56,7 @@ struct ServoSession::Impl {
         link_optical(m.linkId(s.link_optical)) {
     if (p.mpd_final_px <= 0 || p.mpd_intermediate_px < p.mpd_final_px || p.hold_after_s <= 0 ||
         p.abort_after_s < p.hold_after_s || p.rcm_fault_bound_m <= 0 || p.final_confirm_frames < 1 ||
-        p.manual_twist_timeout_s <= 0 || p.moving_average_length < 1) {
+        p.manual_twist_timeout_s <= 0 || p.moving_average_length < 1 || !(p.unverified_edge_cost >= 1.0)) {
       throw std::invalid_argument("invalid servo session parameters (thresholds, timeouts or filter length)");
     }
     hold_q.setZero(m.nq());
@@ -114,6 +114,7 @@ struct ServoSession::Impl {
   bool holding = false;
   Eigen::VectorXd hold_q;
   Eigen::VectorXd last_valid_q;
+  Eigen::VectorXd last_command_q;
   double rcm_deviation = 0.0;
 
   void enterState(SessionState s, Reason r) {
@@ -134,6 +135,7 @@ struct ServoSession::Impl {
     cmd.q_command = hold_q;
     cmd.qd_command = Eigen::VectorXd::Zero(model.nq());
     cmd.moving = false;
+    last_command_q = cmd.q_command;
     return cmd;
   }
 
@@ -225,10 +227,10 @@ Response ServoSession::capture(const Frame& frame, const JointState& js) {
   const int previous = s.current_vertex;
   const int id = s.graph.addView(std::move(view));
   for (const auto& [other, n] : links) {
-    if (other < id) s.graph.addEdge(other, id, n);
+    if (other < id) s.graph.addEdge(other, id, n, 1.0);
   }
   // The paper: the new view is linked to the current vertex (even without a valid homography).
-  if (previous >= 0 && !s.graph.hasEdge(previous, id)) s.graph.addEdge(previous, id, 0);
+  if (previous >= 0 && !s.graph.hasEdge(previous, id)) s.graph.addEdge(previous, id, 0, s.params.unverified_edge_cost);
   s.current_vertex = id;
   return {true, Reason::None, id};
 }
@@ -359,7 +361,9 @@ ControlCommand ServoSession::controlStep(const JointState& js) {
 
   if (!js.valid || js.position.size() != n || !js.position.allFinite() || !std::isfinite(js.time_s)) {
     if (s.state != SessionState::Fault) s.enterState(SessionState::Fault, Reason::InvalidJointState);
-    // Hold the last valid position; with none, command nothing meaningful but zero velocity.
+    // Where the arm is cannot be known: hold the last position it was sent to (it is already on its way
+    // there, so it stops without reversing), else the last valid measurement.
+    if (s.last_command_q.size() == n) return s.hold(s.last_command_q);
     return s.hold(s.last_valid_q.size() == n ? s.last_valid_q : Eigen::VectorXd::Zero(n));
   }
   s.last_valid_q = js.position;
@@ -436,6 +440,7 @@ ControlCommand ServoSession::controlStep(const JointState& js) {
   cmd.q_command = out.q_command;
   cmd.qd_command = out.qd;
   cmd.moving = true;
+  s.last_command_q = cmd.q_command;
   return cmd;
 }
 

@@ -19,7 +19,8 @@ using json = nlohmann::json;
 
 namespace {
 
-// Undirected graph, vertex index = view id, constant edge weight (paper: Dijkstra at constant cost).
+// Undirected graph, vertex index = view id, edge weight = cost (paper: constant cost; the session gives
+// edges not verified by a homography a higher cost).
 using BoostGraph = boost::adjacency_list<boost::vecS, boost::vecS, boost::undirectedS, boost::no_property,
                                          boost::property<boost::edge_weight_t, double>>;
 
@@ -100,10 +101,10 @@ bool ViewGraph::hasEdge(int a, int b) const {
   return boost::edge(static_cast<std::size_t>(a), static_cast<std::size_t>(b), impl_->graph).second;
 }
 
-bool ViewGraph::addEdge(int a, int b, int inliers) {
-  if (a == b || !hasView(a) || !hasView(b) || hasEdge(a, b)) return false;
-  boost::add_edge(static_cast<std::size_t>(a), static_cast<std::size_t>(b), 1.0, impl_->graph);
-  impl_->edges.push_back({std::min(a, b), std::max(a, b), inliers});
+bool ViewGraph::addEdge(int a, int b, int inliers, double cost) {
+  if (a == b || !hasView(a) || !hasView(b) || hasEdge(a, b) || !(cost > 0.0) || !std::isfinite(cost)) return false;
+  boost::add_edge(static_cast<std::size_t>(a), static_cast<std::size_t>(b), cost, impl_->graph);
+  impl_->edges.push_back({std::min(a, b), std::max(a, b), inliers, cost});
   return true;
 }
 
@@ -172,7 +173,7 @@ void ViewGraph::save(const std::string& dir_text) const {
     views.push_back(jv);
   }
   json edges = json::array();
-  for (const Edge& e : impl_->edges) edges.push_back({{"a", e.a}, {"b", e.b}, {"inliers", e.inliers}});
+  for (const Edge& e : impl_->edges) edges.push_back({{"a", e.a}, {"b", e.b}, {"inliers", e.inliers}, {"cost", e.cost}});
   const json doc = {{"format", kFormat}, {"version", kVersion}, {"views", views}, {"edges", edges}};
 
   // 2. The commit point: graph.json replaced atomically.
@@ -232,7 +233,7 @@ ViewGraph ViewGraph::load(const std::string& dir_text, const vision::HomographyE
     }
     for (const json& je : doc.at("edges")) {
       const int a = je.at("a").get<int>(), b = je.at("b").get<int>();
-      if (!graph.addEdge(a, b, je.value("inliers", 0))) {
+      if (!graph.addEdge(a, b, je.value("inliers", 0), je.value("cost", 1.0))) {
         throw GraphError("edge " + std::to_string(a) + "–" + std::to_string(b) + " is invalid or repeated");
       }
     }

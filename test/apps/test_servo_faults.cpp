@@ -68,7 +68,7 @@ struct ClosedLoop : ::testing::Test {
     for (int k = 0; k < 20; ++k) tick(false);
   }
 
-  // Insert, store a view, look away, start servoing back, and servo for 1 s.
+  // Insert, store a view, look away, start servoing back, and servo for 0.3 s.
   void SetUp() override {
     tick(false);
     ASSERT_TRUE(session.initialiseRcm(sim.robot().readJointState()));
@@ -81,10 +81,10 @@ struct ClosedLoop : ::testing::Test {
     const servo::Response captured = session.capture(frame, sim.robot().readJointState());
     ASSERT_TRUE(captured) << servo::describe(captured.reason);
     servo::Vector6d away = servo::Vector6d::Zero();
-    away[4] = 0.06;  // ω_y: 4.8° in 1.4 s
-    drive(away, 1.4);
+    away[4] = 0.1;  // ω_y: 11.5° in 2 s
+    drive(away, 2.0);
     ASSERT_TRUE(session.execute(0));
-    for (int k = 0; k < 200; ++k) tick();
+    for (int k = 0; k < 60; ++k) tick();  // 0.3 s into a servo that takes about 1.5 s
     ASSERT_EQ(session.feedback().state, SessionState::Servoing);
     ASSERT_TRUE(last.moving) << "the servo should be moving before the fault";
   }
@@ -96,9 +96,11 @@ struct ClosedLoop : ::testing::Test {
     return sim.time() - t0;
   }
 
+  // Zero commanded velocity, and the arm at rest once its tracking lag (τ = 5 ms) has decayed.
   void expectArmStill() {
     EXPECT_FALSE(last.moving);
     EXPECT_TRUE(last.qd_command.isZero(0.0));
+    for (int k = 0; k < 8; ++k) tick();
     const Eigen::VectorXd q0 = sim.groundTruth().q;
     for (int k = 0; k < 10; ++k) tick();
     EXPECT_LT((sim.groundTruth().q - q0).cwiseAbs().maxCoeff(), 1e-6) << "the arm kept moving";
@@ -170,6 +172,47 @@ TEST_F(ClosedLoop, CancelStopsWithinOneControlPeriod) {
   EXPECT_EQ(session.feedback().state, SessionState::Aborted);
   EXPECT_EQ(session.feedback().reason, Reason::Cancelled);
   expectArmStill();
+}
+
+}  // namespace
+}  // namespace pivot
+
+namespace pivot {
+namespace {
+
+// The floor of the MPD: two frames of the same static view that differ only in sensor noise. The final
+// convergence threshold (1.5 px) must sit above it, or convergence would be a matter of luck.
+TEST(ServoAccuracy, MpdBetweenFramesOfAStaticViewIsBelowTheFinalThreshold) {
+  sim::Simulation sim(simOptions());
+  // Place the scope 7 cm beyond the trocar (the scenarios' overview depth) and let it settle.
+  sim.robot().commandJointPositions(sim.configurationAboutTrocar(0.07));
+  sim.step(0.2);
+  const vision::CameraModel camera = cameraModel(sim);
+  vision::Preprocessor pre(camera);
+  vision::HomographyEstimator estimator;
+  std::vector<double> mpd;
+  servo::Frame first;
+  ASSERT_TRUE(sim.endoscopeCamera().latestFrame(first));
+  vision::ProcessedFrame a;
+  ASSERT_EQ(pre.process(first.image, a), vision::PreprocessStatus::Ok);
+  const vision::ViewFeatures target = estimator.describe(a.image);
+  std::uint64_t previous = first.sequence;
+  for (int k = 0; k < 10; ++k) {
+    sim.step(1.0 / 30.0 + 0.002);
+    servo::Frame frame;
+    ASSERT_TRUE(sim.endoscopeCamera().latestFrame(frame));
+    ASSERT_NE(frame.sequence, previous);
+    previous = frame.sequence;
+    vision::ProcessedFrame b;
+    ASSERT_EQ(pre.process(frame.image, b), vision::PreprocessStatus::Ok);
+    const vision::HomographyResult h = estimator.estimate(target, estimator.describe(b.image));
+    ASSERT_TRUE(h.ok());
+    mpd.push_back(h.mpd_px);
+  }
+  double mean = 0;
+  for (double v : mpd) mean += v / static_cast<double>(mpd.size());
+  std::fprintf(stderr, "MPD floor (static view, sensor noise only): mean %.3f px over %zu frames\n", mean, mpd.size());
+  EXPECT_LT(mean, servo::SessionParams{}.mpd_final_px);
 }
 
 }  // namespace

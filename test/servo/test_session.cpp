@@ -72,13 +72,13 @@ TEST(ServoSession, NanJointStateFaultsWithZeroVelocityAndRefusesGoals) {
   ASSERT_TRUE(r.session.initialiseRcm(r.js));
   ASSERT_TRUE(r.session.capture(r.frame(0, 0), r.js));
   ASSERT_TRUE(r.session.setManualTwist(twistVz(0.01), r.t));
-  const Eigen::VectorXd q_good = r.js.position;  // the last valid measurement the session sees
   EXPECT_TRUE(r.tick().moving);
+  const Eigen::VectorXd q_good = r.js.position;  // the last command (the kinematic test arm is there)
   r.js.position[2] = std::numeric_limits<double>::quiet_NaN();
   const ControlCommand c = r.tick();
   EXPECT_FALSE(c.moving);
   EXPECT_TRUE(c.qd_command.isZero(0.0));
-  EXPECT_TRUE(c.q_command.isApprox(q_good));  // holds the last valid position
+  EXPECT_TRUE(c.q_command.isApprox(q_good));  // holds the last commanded position
   EXPECT_EQ(r.session.feedback().state, SessionState::Fault);
   EXPECT_EQ(r.session.feedback().reason, Reason::InvalidJointState);
   EXPECT_EQ(r.session.execute(0).reason, Reason::FaultActive);

@@ -44,6 +44,11 @@ TEST(ViewGraph, DijkstraAtConstantCost) {
   EXPECT_EQ(g.shortestPath(2, 2), (std::vector<int>{2}));
   EXPECT_TRUE(g.shortestPath(0, 4).empty());
   EXPECT_TRUE(g.shortestPath(0, 7).empty());
+  EXPECT_FALSE(g.addEdge(1, 4, 0, 0.0));  // costs must be positive
+  // A costly (unverified) shortcut is avoided while a cheaper path exists.
+  EXPECT_TRUE(g.addEdge(1, 4, 0, 100.0));
+  EXPECT_TRUE(g.addEdge(3, 4, 30, 1.0));
+  EXPECT_EQ(g.shortestPath(1, 4), (std::vector<int>{1, 0, 3, 4}));
   EXPECT_THROW(g.view(7), GraphError);
 }
 
@@ -54,7 +59,7 @@ TEST(ViewGraph, SaveLoadRoundTrip) {
   g.addView(makeView(estimator, 2));
   g.addView(makeView(estimator, 3));
   g.addEdge(0, 1, 55);
-  g.addEdge(1, 2);
+  g.addEdge(1, 2, 0, 100.0);
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   T.translation() << 0.1, 0.2, 0.3;
   ASSERT_TRUE(g.setGroundTruth(2, T, T.inverse()));
@@ -64,6 +69,7 @@ TEST(ViewGraph, SaveLoadRoundTrip) {
   ASSERT_EQ(h.numViews(), 3);
   ASSERT_EQ(h.edges().size(), 2u);
   EXPECT_EQ(h.edges()[0].inliers, 55);
+  EXPECT_EQ(h.edges()[1].cost, 100.0);
   for (int k = 0; k < 3; ++k) {
     EXPECT_EQ(cv::norm(g.view(k).image, h.view(k).image, cv::NORM_INF), 0.0);  // PNG is lossless
     EXPECT_TRUE(g.view(k).K.isApprox(h.view(k).K));

@@ -16,11 +16,13 @@ std::size_t allocationCount() { return g_allocations.load(std::memory_order_rela
 }  // namespace pivot::test
 
 #if defined(__SANITIZE_ADDRESS__)
-#include <sanitizer/allocator_interface.h>
+// Declared here: GCC's runtime has the hook, but Debian does not ship <sanitizer/allocator_interface.h>.
+extern "C" int __sanitizer_install_malloc_and_free_hooks(void (*malloc_hook)(const volatile void*, std::size_t),
+                                                         void (*free_hook)(const volatile void*));
 
 namespace {
 void countAllocation(const volatile void*, std::size_t) { g_allocations.fetch_add(1, std::memory_order_relaxed); }
-const int g_hooks_installed = __sanitizer_install_malloc_and_free_hooks(countAllocation, nullptr);
+[[maybe_unused]] const int g_hooks_installed = __sanitizer_install_malloc_and_free_hooks(countAllocation, nullptr);
 }  // namespace
 
 #else

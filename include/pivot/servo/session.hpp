@@ -105,7 +105,10 @@ struct SessionParams {
   double hold_after_s = 0.5;                 ///< no valid homography this long → hold still
   double abort_after_s = 3.0;                ///< … this long → abort
   double rcm_fault_bound_m = 0.005;          ///< measured RCM deviation past this → fault
-  int edge_min_inliers = 25;                 ///< a homography with this many inliers links two views
+  int edge_min_inliers = 25;                 ///< a homography with this many inliers links two views (cost 1)
+  /// Dijkstra cost of the paper's capture-order edge when no homography verifies it: such an edge is used
+  /// only when no verified path exists (the authors' unconditional edges made the servo fail, ref. §9.22).
+  double unverified_edge_cost = 100.0;
   double manual_twist_timeout_s = 0.2;       ///< dead-man: a manual twist not refreshed this long → zero
   int final_confirm_frames = 5;              ///< consecutive frames below mpd_final_px to converge
   double refused_steps_abort_s = 0.5;        ///< controller refusing every step this long → abort

@@ -39,7 +39,8 @@ struct View {
 
 struct Edge {
   int a = -1, b = -1;
-  int inliers = 0;  ///< 0 for an edge added by capture order only
+  int inliers = 0;    ///< of the homography that verified the edge; 0 for an edge added by capture order only
+  double cost = 1.0;  ///< Dijkstra edge cost (constant 1 for verified edges)
 };
 
 class ViewGraph {
@@ -53,8 +54,9 @@ class ViewGraph {
 
   /// Adds a view; its id is assigned (0, 1, 2, …) and returned.
   int addView(View view);
-  /// Adds an undirected edge; false if a vertex does not exist, a == b, or the edge exists.
-  bool addEdge(int a, int b, int inliers = 0);
+  /// Adds an undirected edge of Dijkstra cost @p cost (> 0); false if a vertex does not exist, a == b,
+  /// the edge exists or the cost is not positive.
+  bool addEdge(int a, int b, int inliers = 0, double cost = 1.0);
   bool hasView(int id) const;
   bool hasEdge(int a, int b) const;
   const View& view(int id) const;   ///< @throws GraphError for an unknown id
@@ -62,7 +64,7 @@ class ViewGraph {
   bool setGroundTruth(int id, const Eigen::Isometry3d& camera_world, const Eigen::Isometry3d& camera_phantom);
   int numViews() const;
   std::vector<Edge> edges() const;
-  /// Dijkstra, constant edge cost: the vertices from @p from to @p to inclusive; empty if no path.
+  /// Dijkstra over the edge costs: the vertices from @p from to @p to inclusive; empty if no path.
   std::vector<int> shortestPath(int from, int to) const;
 
   /// Writes DIR/view_NNN.png + DIR/graph.json into a temporary folder, then renames it over @p dir.
