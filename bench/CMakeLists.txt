@@ -1,5 +1,6 @@
 find_package(benchmark REQUIRED)
-# Every bench_*.cpp is one benchmark program; those of a layer that is not built are skipped.
+# Every bench_<layer>[_<layer>…]_*.cpp is one benchmark program linked to each named layer; those of a
+# layer that is not built are skipped.
 file(GLOB bench_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/bench_*.cpp")
 foreach(source ${bench_sources})
   get_filename_component(name ${source} NAME_WE)
@@ -9,5 +10,11 @@ foreach(source ${bench_sources})
   endif()
   add_executable(${name} ${source})
   target_link_libraries(${name} PRIVATE pivot_options benchmark::benchmark pivot::${layer})
+  string(REPLACE "_" ";" words ${name})
+  foreach(word ${words})
+    if(TARGET pivot::${word} AND NOT word STREQUAL layer)
+      target_link_libraries(${name} PRIVATE pivot::${word})
+    endif()
+  endforeach()
   target_compile_definitions(${name} PRIVATE PIVOT_BENCH_DATA_DEFAULT="${PROJECT_SOURCE_DIR}/../shared/data")
 endforeach()
