@@ -6,6 +6,9 @@
 
 #include <opencv2/imgcodecs.hpp>
 
+#include <pthread.h>
+#include <sched.h>
+
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -283,6 +286,11 @@ void LiveSystem::simulationLoop() {
 // FRI, where each step answers one measurement); an iteration without a new state does nothing.
 void LiveSystem::controlLoop() {
   const auto period = std::chrono::duration_cast<Clock::duration>(std::chrono::duration<double>(1.0 / options_.control_rate_hz));
+  if (options_.realtime_priority) {
+    sched_param param{};
+    param.sched_priority = 20;
+    realtime_ = pthread_setschedparam(pthread_self(), SCHED_FIFO, &param) == 0;
+  }
   servo::JointState state;
   {
     std::lock_guard lock(joint_mutex_);
@@ -467,6 +475,7 @@ json LiveSystem::state() {
   }
   const LoopStats loop = controlLoopStats();
   s["control_loop"] = {{"rate_hz", options_.control_rate_hz},
+                       {"realtime", realtime_.load()},
                        {"steps", loop.steps},
                        {"mean_period_ms", loop.mean_period_s * 1e3},
                        {"p99_period_ms", loop.p99_period_s * 1e3},

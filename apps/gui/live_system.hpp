@@ -43,6 +43,9 @@ struct LiveOptions {
   double control_rate_hz = 200.0;
   double overview_rate_hz = 10.0;
   int jpeg_quality = 80;
+  /// Run the control thread under SCHED_FIFO (priority 20) when the system allows it (root or
+  /// CAP_SYS_NICE); otherwise it runs at normal priority. Reported as control_loop.realtime.
+  bool realtime_priority = true;
 };
 
 /// Wall-clock periods of the control loop, for the viewer-load measurement.
@@ -165,6 +168,7 @@ class LiveSystem final : public Backend {
   bool moving_ = false;
   double last_moving_time_s_ = -1.0;
   std::atomic<double> vision_rate_hz_{0.0};
+  std::atomic<bool> realtime_{false};
 
   // Graph snapshot for the HTTP threads (rebuilt after capture / load).
   std::mutex operation_mutex_;      ///< serialises capture / execute / replaceGraph / save
