@@ -17,22 +17,13 @@ namespace {
 using namespace pivot;
 constexpr double kPeriod = 0.005;
 
-vision::CameraModel cameraModel(const sim::Simulation& sim) {
-  const sim::EndoscopeCameraModel& c = sim.endoscopeCameraModel();
-  Eigen::Matrix3d K;
-  for (int r = 0; r < 3; ++r)
-    for (int k = 0; k < 3; ++k) K(r, k) = c.K(r, k);
-  vision::Vector5d D;
-  for (int k = 0; k < 5; ++k) D[k] = c.D(0, k);
-  return vision::makeCameraModel(K, D, c.image_size);
-}
 
 // A scene with one stored view (7 cm inserted) and the scope turned away from it by 8°.
 struct Loop {
   explicit Loop(vision::Detector detector) {
     servo::SessionParams params;
     params.homography.detector = detector;
-    session = std::make_unique<servo::ServoSession>(model, robot::tiltEndoscope(), cameraModel(sim), params);
+    session = std::make_unique<servo::ServoSession>(model, robot::tiltEndoscope(), sim::toVisionCameraModel(sim.endoscopeCameraModel()), params);
     sim.step(0.01);
     if (!session->initialiseRcm(sim.robot().readJointState())) throw std::runtime_error("RCM initialisation refused");
     moveTo(sim.configurationAboutTrocar(0.07));

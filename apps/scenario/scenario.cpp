@@ -76,7 +76,7 @@ class Runner {
         options_(options),
         sim_(simOptions(options)),
         model_(robot::loadEndoscopeRobot(robot::defaultUrdfPath(), robot::tiltEndoscope())),
-        session_(model_, robot::tiltEndoscope(), cameraModel(sim_), sessionParams(options)) {}
+        session_(model_, robot::tiltEndoscope(), sim::toVisionCameraModel(sim_.endoscopeCameraModel()), sessionParams(options)) {}
 
   Metrics run() {
     const auto wall_start = std::chrono::steady_clock::now();
@@ -194,15 +194,6 @@ class Runner {
     return s;
   }
 
-  static vision::CameraModel cameraModel(sim::Simulation& sim) {
-    const sim::EndoscopeCameraModel& c = sim.endoscopeCameraModel();
-    Eigen::Matrix3d K;
-    for (int r = 0; r < 3; ++r)
-      for (int k = 0; k < 3; ++k) K(r, k) = c.K(r, k);
-    vision::Vector5d D;
-    for (int k = 0; k < 5; ++k) D[k] = c.D(0, k);
-    return vision::makeCameraModel(K, D, c.image_size, "simulated_storz_tilt_endoscope");
-  }
 
   static servo::SessionParams sessionParams(const Options& o) {
     servo::SessionParams p;

@@ -640,4 +640,14 @@ Eigen::VectorXd Simulation::configurationAboutTrocar(double insertion_m, double 
   return impl_->configurationAboutTrocar(insertion_m, pan_rad, tilt_rad, roll_rad);
 }
 
+vision::CameraModel toVisionCameraModel(const EndoscopeCameraModel& camera) {
+  Eigen::Matrix3d K;
+  for (int r = 0; r < 3; ++r) {
+    for (int c = 0; c < 3; ++c) K(r, c) = camera.K(r, c);
+  }
+  vision::Vector5d D;
+  for (int k = 0; k < 5; ++k) D[k] = camera.D(0, k);
+  return vision::makeCameraModel(K, D, camera.image_size, "simulated_storz_endoscope");
+}
+
 }  // namespace pivot::sim

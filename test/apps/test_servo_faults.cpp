@@ -18,15 +18,6 @@ using servo::Reason;
 using servo::SessionState;
 constexpr double kPeriod = 0.005;
 
-vision::CameraModel cameraModel(const sim::Simulation& sim) {
-  const sim::EndoscopeCameraModel& c = sim.endoscopeCameraModel();
-  Eigen::Matrix3d K;
-  for (int r = 0; r < 3; ++r)
-    for (int k = 0; k < 3; ++k) K(r, k) = c.K(r, k);
-  vision::Vector5d D;
-  for (int k = 0; k < 5; ++k) D[k] = c.D(0, k);
-  return vision::makeCameraModel(K, D, c.image_size);
-}
 
 sim::Options simOptions() {
   sim::Options o;
@@ -37,7 +28,7 @@ sim::Options simOptions() {
 struct ClosedLoop : ::testing::Test {
   sim::Simulation sim{simOptions()};
   robot::RobotModel model = robot::loadEndoscopeRobot(robot::defaultUrdfPath(), robot::tiltEndoscope());
-  servo::ServoSession session{model, robot::tiltEndoscope(), cameraModel(sim)};
+  servo::ServoSession session{model, robot::tiltEndoscope(), sim::toVisionCameraModel(sim.endoscopeCameraModel())};
   std::uint64_t last_sequence = 0;
   servo::ControlCommand last;
   // Injection points: replace the frame or the joint state before the session sees them.
@@ -187,7 +178,7 @@ TEST(ServoAccuracy, MpdBetweenFramesOfAStaticViewIsBelowTheFinalThreshold) {
   // Place the scope 7 cm beyond the trocar (the scenarios' overview depth) and let it settle.
   sim.robot().commandJointPositions(sim.configurationAboutTrocar(0.07));
   sim.step(0.2);
-  const vision::CameraModel camera = cameraModel(sim);
+  const vision::CameraModel camera = sim::toVisionCameraModel(sim.endoscopeCameraModel());
   vision::Preprocessor pre(camera);
   vision::HomographyEstimator estimator;
   std::vector<double> mpd;

@@ -175,13 +175,7 @@ TEST(SimRender, NearbyViewsGiveAHomographyWithManyInliers) {
   GTEST_SKIP() << "pivot::vision not built";
 #else
   Simulation sim(testOptions());
-  const EndoscopeCameraModel& c = sim.endoscopeCameraModel();
-  Eigen::Matrix3d K;
-  cv::cv2eigen(cv::Mat(c.K), K);
-  vision::Vector5d D;
-  for (int i = 0; i < 5; ++i) D[i] = c.D(i);
-  const vision::CameraModel camera = vision::makeCameraModel(K, D, c.image_size, "sim");
-  vision::Preprocessor preprocessor(camera);
+  vision::Preprocessor preprocessor(toVisionCameraModel(sim.endoscopeCameraModel()));
   const vision::HomographyEstimator estimator;  // SIFT, ratio 0.7
   auto working = [&](double insertion, double pan, double tilt) {
     driveTo(sim, insertion, pan, tilt);

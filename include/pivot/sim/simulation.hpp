@@ -17,6 +17,7 @@
 /// concurrently.
 
 #include <pivot/servo/ports.hpp>
+#include <pivot/vision/camera_model.hpp>
 
 #include <Eigen/Core>
 #include <Eigen/Geometry>
@@ -47,6 +48,10 @@ struct EndoscopeCameraModel {
   cv::Point2d fov_centre_px;         ///< centre of the circular field of view in the raw frame
   double fov_radius_px = 0.0;        ///< its radius
 };
+
+/// The same calibration as the vision layer's CameraModel (K, D, size of the raw frame): what the servo's
+/// Preprocessor undistorts with.
+vision::CameraModel toVisionCameraModel(const EndoscopeCameraModel& camera);
 
 struct Options {
   // World.
