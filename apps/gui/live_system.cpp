@@ -208,6 +208,15 @@ void LiveSystem::simulationLoop() {
       offset -= target - sim.time() - kMaxLag_s;
       target = sim.time() + kMaxLag_s;
     }
+    std::uint64_t waiting_for = 0;
+    double wait_until_s = 0.0;
+    {
+      std::lock_guard lock(raw_mutex_);
+      waiting_for = raw_.endoscope.sequence;
+      wait_until_s = raw_.endoscope.time_s + 1.0 / options_.sim.camera_rate_hz;
+    }
+    const bool vision_behind = options_.pace_by_vision && waiting_for > vision_done_.load();
+    if (vision_behind) target = std::min(target, wait_until_s);
     while (sim.time() + 0.5 * dt <= target && running_) {
       {
         std::lock_guard lock(command_mutex_);
@@ -277,7 +286,11 @@ void LiveSystem::simulationLoop() {
     const double next_step_sim = sim.time() + dt;
     const auto due = wall0 + std::chrono::duration_cast<Clock::duration>(
                                  std::chrono::duration<double>(next_step_sim - sim0 - offset));
-    std::this_thread::sleep_until(due);
+    if (vision_behind && sim.time() + 0.5 * dt > target) {
+      std::this_thread::sleep_for(std::chrono::microseconds(500));  // waiting for the vision thread
+    } else {
+      std::this_thread::sleep_until(due);
+    }
   }
 }
 
@@ -436,6 +449,8 @@ void LiveSystem::visionLoop() {
       done = frame.sequence;
     }
     session_->processFrame(frame);
+    vision_done_ = frame.sequence;
+    vision_latency_s_ = simTime() - frame.time_s;
     const auto now = Clock::now();
     recent.push_back(now);
     while (recent.size() > 1 && now - recent.front() > std::chrono::seconds(1)) recent.pop_front();
@@ -481,7 +496,9 @@ json LiveSystem::state() {
                        {"p99_period_ms", loop.p99_period_s * 1e3},
                        {"max_period_ms", loop.max_period_s * 1e3}};
   s["camera"] = {{"fps", endoscope_store_.fps()}, {"overview_fps", overview_store_.fps()},
-                 {"vision_hz", vision_rate_hz_.load()}};
+                 {"vision_hz", vision_rate_hz_.load()},
+                 {"vision_latency_s", vision_latency_s_.load()},
+                 {"paced_by_vision", options_.pace_by_vision}};
   {
     std::lock_guard lock(truth_mutex_);
     s["ground_truth"] = truth_;

@@ -46,6 +46,12 @@ struct LiveOptions {
   /// Run the control thread under SCHED_FIFO (priority 20) when the system allows it (root or
   /// CAP_SYS_NICE); otherwise it runs at normal priority. Reported as control_loop.realtime.
   bool realtime_priority = true;
+  /// The simulated world waits for the vision thread: it does not run more than one camera period past
+  /// a frame that has not been processed yet. On a machine too slow for real-time vision the simulation
+  /// then runs slower than the wall clock (real_time_factor < 1) instead of letting the image-processing
+  /// latency grow (which a real camera would not have at this rate); the closed loop behaves as in
+  /// `pivot scenario`. false: the world never waits (latency as measured, vision_latency_s).
+  bool pace_by_vision = true;
 };
 
 /// Wall-clock periods of the control loop, for the viewer-load measurement.
@@ -168,6 +174,8 @@ class LiveSystem final : public Backend {
   bool moving_ = false;
   double last_moving_time_s_ = -1.0;
   std::atomic<double> vision_rate_hz_{0.0};
+  std::atomic<double> vision_latency_s_{0.0};       ///< simulated time from capture to processed
+  std::atomic<std::uint64_t> vision_done_{0};       ///< sequence of the last processed frame
   std::atomic<bool> realtime_{false};
 
   // Graph snapshot for the HTTP threads (rebuilt after capture / load).
