@@ -133,10 +133,15 @@ int runLoad(const LoadOptions& options) {
       (viewers == 0 ? worst_without : worst_with) = std::max(viewers == 0 ? worst_without : worst_with, loop.max_period_s);
       (viewers == 0 ? p99_without : p99_with) = std::max(viewers == 0 ? p99_without : p99_with, loop.p99_period_s);
       if (!options.json_output) {
-        std::printf("round %d, %2d viewers: control period max %.3f ms, p99 %.3f ms, mean %.3f ms (%llu steps)",
+        std::printf("round %d, %2d viewers: control period max %.3f ms, p99 %.3f ms, mean %.3f ms (%llu steps, longest "
+                    "iteration %.3f ms)",
                     round, viewers, loop.max_period_s * 1e3, loop.p99_period_s * 1e3, loop.mean_period_s * 1e3,
-                    static_cast<unsigned long long>(loop.steps));
-        if (viewers > 0) std::printf("; viewer frame rate min %.1f /s", *std::min_element(viewer_fps.begin(), viewer_fps.end()));
+                    static_cast<unsigned long long>(loop.steps), loop.max_step_duration_s * 1e3);
+        if (viewers > 0) {
+          double slowest = 1e9;
+          for (const json& f : viewer_fps) slowest = std::min(slowest, f.get<double>());
+          std::printf("; viewer frame rate min %.1f /s", slowest);
+        }
         std::printf("; encoded %.1f frames/s; real-time factor %.2f\n", state["camera"]["fps"].get<double>(),
                     state["real_time_factor"].get<double>());
         std::fflush(stdout);

@@ -278,7 +278,7 @@ function drawGraph() {
   const n = graph.views.length;
   const position = new Map();
   graph.views.forEach((view, i) => {
-    const angle = n === 1 ? 0 : (2 * Math.PI * i) / n - Math.PI / 2;
+    const angle = Math.PI + (2 * Math.PI * i) / n;  // the root on the left, then round
     position.set(view.id, n === 1 ? [0, 0] : [Math.cos(angle), Math.sin(angle)]);
   });
   const state = lastState || {};

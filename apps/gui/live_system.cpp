@@ -684,7 +684,8 @@ Reply LiveSystem::simInstrument(int index, const std::string& action) {
     return Reply::refused(400, "bad_action", "instrument actions: insert, retract, move, hold");
   }
   return onSimulation([index, action](sim::Simulation& sim) {
-    constexpr double kStep_m = 0.03, kMaxInsertion_m = 0.12, kSweep_rad = 0.15;
+    // Depths and sweep as in pivot scenario's tool motion: the tips reach the organs at about 0.15 m.
+    constexpr double kStep_m = 0.05, kMaxInsertion_m = 0.15, kSweep_rad = 0.10;
     const double t = sim.time();
     const sim::InstrumentPose now = sim.instrumentPose(index);
     std::vector<sim::InstrumentWaypoint> path{{t, now}};
