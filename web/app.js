@@ -23,6 +23,8 @@ $('token-form').addEventListener('submit', () => {
   tokenDialogOpen = false;
   startStreams();
   claimControl();
+  setupSimControls();
+  refreshGraph();
 });
 
 class ApiError extends Error {
@@ -35,7 +37,8 @@ class ApiError extends Error {
 
 async function api(path, { method = 'GET', body } = {}) {
   const headers = { 'X-Pivot-Client': clientId };
-  if (token) headers.Authorization = `Bearer ${token}`;
+  const sentToken = token;
+  if (sentToken) headers.Authorization = `Bearer ${sentToken}`;
   if (body !== undefined) headers['Content-Type'] = 'application/json';
   const response = await fetch(path, {
     method, headers, body: body === undefined ? undefined : JSON.stringify(body), cache: 'no-store',
@@ -43,7 +46,8 @@ async function api(path, { method = 'GET', body } = {}) {
   let data = null;
   const type = response.headers.get('Content-Type') || '';
   if (type.includes('application/json')) data = await response.json();
-  if (response.status === 401) showTokenDialog();
+  // Ask again only if the token now in use was refused (not for requests sent before it was entered).
+  if (response.status === 401 && sentToken === token) showTokenDialog();
   if (!response.ok) throw new ApiError(response.status, data);
   return data;
 }
