@@ -18,6 +18,7 @@ struct ScenarioOptions {
   std::uint64_t seed = 1;
   std::string detector = "sift";
   bool no_figures = false;
+  double latency_s = scenario::Options{}.vision_latency_s;
   bool quiet = false;
 };
 
@@ -33,6 +34,7 @@ int runScenario(const ScenarioOptions& o) {
   options.detector = o.detector;
   options.out_dir = o.out;
   options.write_figures = !o.no_figures;
+  options.vision_latency_s = o.latency_s;
   if (!o.quiet) options.progress = [](const std::string& line) { std::fprintf(stderr, "%s\n", line.c_str()); };
 
   std::vector<scenario::Metrics> runs;
@@ -63,6 +65,9 @@ const Command scenario_command{
       app.add_option("--out", o->out, "results folder (DIR/NAME/metrics.json, timeseries.csv, figures)")->capture_default_str();
       app.add_option("--seed", o->seed, "seed of the sensor noise and instrument paths")->capture_default_str();
       app.add_option("--detector", o->detector, "feature detector")->check(CLI::IsMember({"sift", "orb", "akaze"}))->capture_default_str();
+      app.add_option("--vision-latency", o->latency_s, "simulated image-to-task-error latency (s); frames arriving meanwhile are skipped")
+          ->check(CLI::Range(0.0, 1.0))
+          ->capture_default_str();
       app.add_flag("--no-figures", o->no_figures, "skip the PNG figures");
       app.add_flag("--quiet", o->quiet, "no progress lines");
       app.footer("Exit status: 0 when every scenario succeeded, 2 when one failed, 1 on an error.");

@@ -217,11 +217,25 @@ class Runner {
     sim_.advanceTo(sim_.time() + kControlPeriod_s);
     const servo::JointState js = sim_.robot().readJointState();
     if (with_vision) {
-      servo::Frame frame;
-      if (sim_.endoscopeCamera().latestFrame(frame) && frame.sequence != last_sequence_) {
-        last_sequence_ = frame.sequence;
-        session_.processFrame(frame);
+      // One vision worker that needs vision_latency_s per frame: it takes the newest frame when idle and
+      // its result reaches the session that much later (older frames are skipped, as on a real machine).
+      if (processing_ && sim_.time() + 1e-9 >= processing_done_s_) {
+        session_.processFrame(in_process_);
+        processing_ = false;
       }
+      servo::Frame frame;
+      if (!processing_ && sim_.endoscopeCamera().latestFrame(frame) && frame.sequence != last_sequence_) {
+        last_sequence_ = frame.sequence;
+        if (options_.vision_latency_s <= 0.0) {
+          session_.processFrame(frame);
+        } else {
+          in_process_ = frame;
+          processing_ = true;
+          processing_done_s_ = sim_.time() + options_.vision_latency_s;
+        }
+      }
+    } else {
+      processing_ = false;
     }
     const servo::ControlCommand cmd = session_.controlStep(js);
     sim_.robot().commandJointPositions(cmd.q_command);
@@ -345,6 +359,9 @@ class Runner {
   robot::RobotModel model_;
   servo::ServoSession session_;
   std::uint64_t last_sequence_ = 0;
+  bool processing_ = false;
+  double processing_done_s_ = 0.0;
+  servo::Frame in_process_;
   std::vector<Sample> samples_;
   std::vector<double> switch_times_;
   std::vector<std::pair<std::string, cv::Mat>> snapshots_;

@@ -29,6 +29,9 @@ struct Options {
   std::string out_dir;                ///< results go to out_dir/<name>/; empty: nothing written
   bool write_figures = true;
   double servo_timeout_s = 40.0;      ///< simulated seconds before a servo counts as failed
+  /// Time from a frame's capture to its task error reaching the controller (image processing on one
+  /// worker; frames arriving meanwhile are skipped). Simulated, so results do not depend on this machine.
+  double vision_latency_s = 0.1;
   std::function<void(const std::string&)> progress;  ///< one line per protocol step
 };
 

@@ -41,13 +41,30 @@ const char* describe(Reason reason) {
   return "unknown reason";
 }
 
+namespace {
+
+// The controller's parameters with the task rows of the PID gains scaled (SessionParams::task_gain_scale).
+control::RcmControllerParams scaledControllerParams(const SessionParams& p) {
+  if (!p.task_gain_scale.allFinite() || (p.task_gain_scale.array() <= 0.0).any()) {
+    throw std::invalid_argument("invalid servo session parameters: task_gain_scale must be positive");
+  }
+  control::RcmControllerParams c = p.controller;
+  const Eigen::Vector4d row_scale = control::projectionMatrix(c.projection) * p.task_gain_scale;
+  c.Kp.head<4>().array() *= row_scale.array();
+  c.Ki.head<4>().array() *= row_scale.array();
+  c.Kd.head<4>().array() *= row_scale.array();
+  return c;
+}
+
+}  // namespace
+
 struct ServoSession::Impl {
   Impl(const robot::RobotModel& m, const robot::EndoscopeLinks& s, const vision::CameraModel& camera,
        const SessionParams& p)
       : model(m),
         scope(s),
         params(p),
-        controller(m, s, p.controller),
+        controller(m, s, scaledControllerParams(p)),
         preprocessor(camera, p.preprocess),
         estimator(p.homography),
         filter(p.moving_average_length),

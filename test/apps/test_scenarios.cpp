@@ -48,5 +48,17 @@ TEST(Scenario, RepositionClockwiseConverges) {
   EXPECT_EQ(m.limit_violations, 0);
 }
 
+// The session's gain scale is chosen for image latency: twice the default latency (0.2 s of image
+// processing, frames skipped meanwhile) still converges, only slower.
+TEST(Scenario, AnyToAnyToleratesTwiceTheImageLatency) {
+  Options o = ciOptions();
+  o.vision_latency_s = 2 * Options{}.vision_latency_s;
+  const Metrics m = run(Kind::AnyToAny, o);
+  print(m);
+  EXPECT_TRUE(m.success) << m.failure;
+  EXPECT_LT(m.tip_deviation_mm, 1.0);
+  EXPECT_LT(m.rcm_max_mm, 1.0);
+}
+
 }  // namespace
 }  // namespace pivot::scenario

@@ -96,7 +96,14 @@ struct ControlCommand {
 
 /// Every parameter of the session, named as in the paper where it has one. Defaults are the paper's.
 struct SessionParams {
-  control::RcmControllerParams controller;   ///< gains, damping, bounds (eq. pid)
+  control::RcmControllerParams controller;   ///< gains, damping, bounds (eq. pid); the paper's by default
+  /// Scale on the task rows of Kp, Ki, Kd when servoing on images, per camera DOF [v_x v_y v_z ω_x ω_y ω_z]
+  /// (mapped through the projection). Why not 1: the paper's gains were tuned on a loop whose trajectory
+  /// controller realised only ≈ 0.13 of each step (reference §9.8); applied at full strength through a
+  /// 30 Hz camera, the 10-frame moving average and 0.1–0.15 s of image latency they oscillate and diverge
+  /// (tested with `pivot scenario --vision-latency`). e_ω = vee(H − Hᵀ) ≈ 2θ doubles the rotation gain and
+  /// e_v ≈ t/d makes the translation gain grow as the scope nears the tissue, hence the smaller v scale.
+  Vector6d task_gain_scale = (Vector6d() << 0.15, 0.15, 0.15, 0.5, 0.5, 0.5).finished();
   vision::PreprocessParams preprocess;       ///< undistort → circle → crop → rescale (§Processing Pipeline)
   vision::HomographyParams homography;       ///< detector, ratio test, robust estimation
   int moving_average_length = 10;            ///< task-error filter, frames (paper: 10)
