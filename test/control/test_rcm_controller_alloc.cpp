@@ -34,6 +34,7 @@ TEST(RcmControllerAllocation, ThousandStepsAllocateNothing) {
   K << 386.172, 0.0, 164.881, 0.0, 390.572, 135.814, 0.0, 0.0, 1.0;
   Eigen::Matrix3d G = Eigen::Matrix3d::Identity();
 
+  PIVOT_REQUIRE_ALLOCATION_COUNTING();
   const std::size_t before_work = test::allocationCount();
   { Eigen::VectorXd probe(100); probe.setZero(); }  // the counter sees Eigen's allocator
   ASSERT_GT(test::allocationCount(), before_work);

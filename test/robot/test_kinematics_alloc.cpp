@@ -17,6 +17,7 @@ TEST(KinematicsAllocation, FkAndTwoJacobiansAllocateNothingAfterSetUp) {
   Eigen::Matrix<double, 6, 7> J_i, J_ip1;
   Eigen::VectorXd q = authorsStartConfiguration();
 
+  PIVOT_REQUIRE_ALLOCATION_COUNTING();
   const std::size_t before_work = test::allocationCount();
   { Eigen::VectorXd probe(100); probe.setZero(); }  // the counter sees Eigen's allocator
   ASSERT_GT(test::allocationCount(), before_work);

@@ -1,6 +1,6 @@
-// Heap-allocation counting for allocation tests. Without AddressSanitizer, the malloc family is
-// interposed (glibc's __libc_* entry points do the work); under ASan, which owns malloc, its allocator
-// hooks count instead. operator new and Eigen both allocate through malloc, so both are counted.
+// Heap-allocation counting for allocation tests: the malloc family is interposed (glibc's __libc_* entry
+// points do the work); operator new and Eigen both allocate through malloc, so both are counted. Under
+// AddressSanitizer, which owns malloc, nothing is interposed and the tests skip themselves.
 #include "alloc_counter.hpp"
 
 #include <atomic>
@@ -15,17 +15,7 @@ namespace pivot::test {
 std::size_t allocationCount() { return g_allocations.load(std::memory_order_relaxed); }
 }  // namespace pivot::test
 
-#if defined(__SANITIZE_ADDRESS__)
-// Declared here: GCC's runtime has the hook, but Debian does not ship <sanitizer/allocator_interface.h>.
-extern "C" int __sanitizer_install_malloc_and_free_hooks(void (*malloc_hook)(const volatile void*, std::size_t),
-                                                         void (*free_hook)(const volatile void*));
-
-namespace {
-void countAllocation(const volatile void*, std::size_t) { g_allocations.fetch_add(1, std::memory_order_relaxed); }
-[[maybe_unused]] const int g_hooks_installed = __sanitizer_install_malloc_and_free_hooks(countAllocation, nullptr);
-}  // namespace
-
-#else
+#if !defined(__SANITIZE_ADDRESS__)
 
 extern "C" {
 void* __libc_malloc(std::size_t size);

@@ -8,6 +8,21 @@ namespace pivot::test {
 /// Number of heap allocations since program start, over all threads.
 std::size_t allocationCount();
 
+/// False in sanitizer builds: AddressSanitizer owns malloc, so allocations cannot be counted there; the
+/// allocation tests skip themselves (they run in the normal build).
+constexpr bool allocationCountingAvailable() {
+#if defined(__SANITIZE_ADDRESS__)
+  return false;
+#else
+  return true;
+#endif
+}
+
+/// Skips the current test where allocations cannot be counted.
+#define PIVOT_REQUIRE_ALLOCATION_COUNTING()                                                                \
+  if (!::pivot::test::allocationCountingAvailable())                                                      \
+  GTEST_SKIP() << "heap allocations cannot be counted under AddressSanitizer; this test runs in the normal build"
+
 /// Allocations made while the guard was alive: `AllocationGuard g; work(); EXPECT_EQ(g.count(), 0u);`
 class AllocationGuard {
  public:
