@@ -28,39 +28,6 @@ constexpr double kMaxLag_s = 0.05;             // the simulator drops behind the
 
 double seconds(Clock::duration d) { return std::chrono::duration<double>(d).count(); }
 
-const char* stateName(servo::SessionState state) {
-  switch (state) {
-    case servo::SessionState::Idle: return "idle";
-    case servo::SessionState::Manual: return "manual";
-    case servo::SessionState::Servoing: return "servoing";
-    case servo::SessionState::Converged: return "converged";
-    case servo::SessionState::Aborted: return "aborted";
-    case servo::SessionState::Fault: return "fault";
-  }
-  return "unknown";
-}
-
-const char* reasonCode(servo::Reason reason) {
-  using servo::Reason;
-  switch (reason) {
-    case Reason::None: return "none";
-    case Reason::Cancelled: return "cancelled";
-    case Reason::HomographyLost: return "homography_lost";
-    case Reason::FramesLost: return "frames_lost";
-    case Reason::RcmDeviation: return "rcm_deviation";
-    case Reason::InvalidJointState: return "invalid_joint_state";
-    case Reason::ControllerRefused: return "controller_refused";
-    case Reason::UnknownVertex: return "unknown_vertex";
-    case Reason::NoPath: return "no_path";
-    case Reason::NoCurrentVertex: return "no_current_vertex";
-    case Reason::RcmNotInitialised: return "rcm_not_initialised";
-    case Reason::FaultActive: return "fault_active";
-    case Reason::InvalidRequest: return "invalid_request";
-    case Reason::PreprocessingFailed: return "preprocessing_failed";
-  }
-  return "unknown";
-}
-
 json isometryJson(const Eigen::Isometry3d& T) {
   const Eigen::Vector3d p = T.translation();
   const Eigen::Quaterniond q(T.linear());
@@ -467,8 +434,8 @@ std::shared_ptr<const EncodedFrame> LiveSystem::nextFrame(Stream stream, std::ui
 json LiveSystem::state() {
   const servo::Feedback fb = session_->feedback();
   json s;
-  s["state"] = stateName(fb.state);
-  s["reason"] = reasonCode(fb.reason);
+  s["state"] = servo::toString(fb.state);
+  s["reason"] = servo::toString(fb.reason);
   s["reason_text"] = fb.reason == servo::Reason::None ? "" : servo::describe(fb.reason);
   s["current_vertex"] = fb.current_vertex;
   s["target_vertex"] = fb.target_vertex;
@@ -560,7 +527,7 @@ Reply LiveSystem::refusal(servo::Reason reason) const {
   const int status = reason == servo::Reason::UnknownVertex    ? 404
                      : reason == servo::Reason::InvalidRequest ? 400
                                                                : 409;
-  return Reply::refused(status, reasonCode(reason), servo::describe(reason));
+  return Reply::refused(status, servo::toString(reason), servo::describe(reason));
 }
 
 Reply LiveSystem::refusalWhileServoing(servo::Reason reason, const std::string& what) const {
@@ -609,14 +576,14 @@ Reply LiveSystem::execute(int target) {
 
 Reply LiveSystem::stop() {
   session_->cancel();
-  return Reply::ok({{"state", stateName(session_->feedback().state)}});
+  return Reply::ok({{"state", servo::toString(session_->feedback().state)}});
 }
 
 Reply LiveSystem::clearFault() {
   if (!session_->clearFault()) {
     return Reply::refused(409, "fault_persists", "the fault's cause is still present");
   }
-  return Reply::ok({{"state", stateName(session_->feedback().state)}});
+  return Reply::ok({{"state", servo::toString(session_->feedback().state)}});
 }
 
 Reply LiveSystem::saveGraph() {

@@ -21,6 +21,26 @@ const char* toString(SessionState state) {
   return "unknown";
 }
 
+const char* toString(Reason reason) {
+  switch (reason) {
+    case Reason::None: return "none";
+    case Reason::Cancelled: return "cancelled";
+    case Reason::HomographyLost: return "homography_lost";
+    case Reason::FramesLost: return "frames_lost";
+    case Reason::RcmDeviation: return "rcm_deviation";
+    case Reason::InvalidJointState: return "invalid_joint_state";
+    case Reason::ControllerRefused: return "controller_refused";
+    case Reason::UnknownVertex: return "unknown_vertex";
+    case Reason::NoPath: return "no_path";
+    case Reason::NoCurrentVertex: return "no_current_vertex";
+    case Reason::RcmNotInitialised: return "rcm_not_initialised";
+    case Reason::FaultActive: return "fault_active";
+    case Reason::InvalidRequest: return "invalid_request";
+    case Reason::PreprocessingFailed: return "preprocessing_failed";
+  }
+  return "unknown";
+}
+
 const char* describe(Reason reason) {
   switch (reason) {
     case Reason::None: return "";

@@ -59,6 +59,8 @@ enum class Reason {
 };
 /// The reason in words, for logs and the GUI.
 const char* describe(Reason reason);
+/// A short machine-readable code: "cancelled", "homography_lost", … ("none" for Reason::None).
+const char* toString(Reason reason);
 
 /// A snapshot for feedback (GUI, logs, metrics).
 struct Feedback {
