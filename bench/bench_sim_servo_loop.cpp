@@ -2,6 +2,8 @@
 // 1 kHz physics, 200 Hz control, 30 Hz endoscope frames rendered with optics, preprocessed, matched
 // against the stored view, task error, filter, controller — with SIFT and with ORB; and the per-frame
 // latency from image to new task error (ServoSession::processFrame). Goal: real-time factor ≥ 2.
+// Second argument: simulated image latency in ms (0 = every frame processed, 100 = the scenarios' default,
+// where a single vision worker skips the frames that arrive while it is busy).
 #include <pivot/robot/endoscope.hpp>
 #include <pivot/servo/session.hpp>
 #include <pivot/sim/simulation.hpp>
@@ -43,21 +45,40 @@ struct Loop {
     }
     sim.step(0.1);
   }
-  void tick() {
+  // As in `pivot scenario`: one vision worker needing latency_s of simulated time per frame; frames that
+  // arrive meanwhile are skipped (latency 0: every 30 Hz frame is processed).
+  void tick(double latency_s) {
     sim.advanceTo(sim.time() + kPeriod);
     const servo::JointState js = sim.robot().readJointState();
+    if (busy && sim.time() + 1e-9 >= done_s) {
+      process(pending);
+      busy = false;
+    }
     servo::Frame frame;
-    if (sim.endoscopeCamera().latestFrame(frame) && frame.sequence != last_sequence) {
+    if (!busy && sim.endoscopeCamera().latestFrame(frame) && frame.sequence != last_sequence) {
       last_sequence = frame.sequence;
-      const auto t0 = std::chrono::steady_clock::now();
-      session->processFrame(frame);
-      frame_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-      ++frames;
+      if (latency_s <= 0) {
+        process(frame);
+      } else {
+        pending = frame;
+        busy = true;
+        done_s = sim.time() + latency_s;
+      }
     }
     sim.robot().commandJointPositions(session->controlStep(js).q_command);
   }
 
+  void process(const servo::Frame& frame) {
+    const auto t0 = std::chrono::steady_clock::now();
+    session->processFrame(frame);
+    frame_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    ++frames;
+  }
+
   sim::Simulation sim;
+  bool busy = false;
+  double done_s = 0;
+  servo::Frame pending;
   robot::RobotModel model = robot::loadEndoscopeRobot(robot::defaultUrdfPath(), robot::tiltEndoscope());
   std::unique_ptr<servo::ServoSession> session;
   std::uint64_t last_sequence = 0;
@@ -68,6 +89,7 @@ struct Loop {
 void BM_ClosedLoopServo(benchmark::State& state) {
   cv::setNumThreads(1);
   const auto detector = static_cast<vision::Detector>(state.range(0));
+  const double latency_s = 1e-3 * static_cast<double>(state.range(1));
   double simulated = 0, wall = 0, frame_seconds = 0;
   int frames = 0, converged = 0;
   for (auto _ : state) {
@@ -80,7 +102,7 @@ void BM_ClosedLoopServo(benchmark::State& state) {
     state.ResumeTiming();
     const auto t0 = std::chrono::steady_clock::now();
     const double s0 = loop.sim.time();
-    while (loop.session->feedback().state == servo::SessionState::Servoing && loop.sim.time() - s0 < 20.0) loop.tick();
+    while (loop.session->feedback().state == servo::SessionState::Servoing && loop.sim.time() - s0 < 20.0) loop.tick(latency_s);
     wall += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
     simulated += loop.sim.time() - s0;
     frame_seconds += loop.frame_seconds;
@@ -91,11 +113,13 @@ void BM_ClosedLoopServo(benchmark::State& state) {
   state.counters["frame_latency_ms"] = 1e3 * frame_seconds / std::max(1, frames);
   state.counters["servo_sim_s"] = simulated / static_cast<double>(state.iterations());
   state.counters["converged"] = static_cast<double>(converged) / static_cast<double>(state.iterations());
-  state.SetLabel(vision::toString(detector));
+  state.SetLabel(std::string(vision::toString(detector)) + ", image latency " + std::to_string(state.range(1)) + " ms");
 }
 BENCHMARK(BM_ClosedLoopServo)
-    ->Arg(static_cast<int>(vision::Detector::Sift))
-    ->Arg(static_cast<int>(vision::Detector::Orb))
+    ->Args({static_cast<int>(vision::Detector::Sift), 0})
+    ->Args({static_cast<int>(vision::Detector::Orb), 0})
+    ->Args({static_cast<int>(vision::Detector::Sift), 100})  // `pivot scenario`'s default
+    ->Args({static_cast<int>(vision::Detector::Orb), 100})
     ->Unit(benchmark::kMillisecond)
     ->Iterations(3);
 
