@@ -15,6 +15,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <iomanip>
 #include <numbers>
 #include <random>
 #include <sstream>
@@ -471,8 +472,8 @@ std::string summaryTable(const std::vector<Metrics>& runs) {
        "camera Δx [mm] | α [°] | time [s] | path | limit viol. |\n";
   s << "|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const Metrics& m : runs) {
-    s << "| " << m.scenario << " | " << (m.success ? "yes" : "NO") << " | " << m.rcm_max_mm << " / " << m.rcm_mean_mm
-      << " ± " << m.rcm_std_mm << " | " << m.final_mpd_mean_px << " ± " << m.final_mpd_std_px << " | "
+    s << "| " << m.scenario << " | " << (m.success ? "yes" : "NO") << " | " << std::setprecision(3) << m.rcm_max_mm
+      << " / " << m.rcm_mean_mm << " ± " << m.rcm_std_mm << std::setprecision(2) << " | " << m.final_mpd_mean_px << " ± " << m.final_mpd_std_px << " | "
       << m.tip_deviation_mm << " | " << m.joint_deviation_mean_deg << " ± " << m.joint_deviation_std_deg << " | "
       << m.camera_motion_mm << " | " << m.camera_rotation_deg << " | " << m.execution_time_s << " | " << m.path_length
       << " | " << m.limit_violations << " |\n";
