@@ -48,6 +48,21 @@ TEST(Scenario, RepositionClockwiseConverges) {
   EXPECT_EQ(m.limit_violations, 0);
 }
 
+// Simulated time and seeds make a run repeatable to the bit: the same numbers on a slow and a fast machine.
+TEST(Scenario, SameSeedGivesTheSameRun) {
+  Options o = ciOptions();
+  o.progress = nullptr;
+  const Metrics a = run(Kind::RepositionTilt, o);
+  const Metrics b = run(Kind::RepositionTilt, o);
+  ASSERT_EQ(a.samples.size(), b.samples.size());
+  for (std::size_t k = 0; k < a.samples.size(); ++k) {
+    ASSERT_EQ(a.samples[k].q, b.samples[k].q) << "sample " << k;
+    ASSERT_EQ(a.samples[k].mpd_px, b.samples[k].mpd_px) << "sample " << k;
+  }
+  EXPECT_EQ(a.tip_deviation_mm, b.tip_deviation_mm);
+  EXPECT_EQ(a.final_mpd_mean_px, b.final_mpd_mean_px);
+}
+
 // The session's gain scale is chosen for image latency: twice the default latency (0.2 s of image
 // processing, frames skipped meanwhile) still converges, only slower.
 TEST(Scenario, AnyToAnyToleratesTwiceTheImageLatency) {
