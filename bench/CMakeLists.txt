@@ -16,5 +16,6 @@ foreach(source ${bench_sources})
       target_link_libraries(${name} PRIVATE pivot::${word})
     endif()
   endforeach()
-  target_compile_definitions(${name} PRIVATE PIVOT_BENCH_DATA_DEFAULT="${PROJECT_SOURCE_DIR}/../shared/data")
+  target_compile_definitions(${name} PRIVATE PIVOT_BENCH_DATA_DEFAULT="${PROJECT_SOURCE_DIR}/../shared/data"
+    PIVOT_BENCH_MODELS_DIR="${PIVOT_MODELS_SOURCE_DIR}")
 endforeach()

@@ -21,13 +21,7 @@ namespace pv = pivot::vision;
 
 namespace {
 
-pv::CameraModel tiltScope() {
-  Eigen::Matrix3d K;
-  K << 1023.50924, 0.0, 503.74181, 0.0, 1030.38833, 519.45660, 0.0, 0.0, 1.0;
-  pv::Vector5d D;
-  D << -0.555590, 0.146052, 0.007004, -0.001259, 0.0;
-  return pv::makeCameraModel(K, D, {1000, 1000}, "tilt");
-}
+pv::CameraModel tiltScope() { return pv::loadCameraInfo(std::string(PIVOT_BENCH_MODELS_DIR) + "/storz_tilt_endoscope_camera.yaml"); }
 
 struct Fixture {
   pv::CameraModel camera = tiltScope();

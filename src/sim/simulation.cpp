@@ -21,25 +21,31 @@ namespace {
 
 constexpr int kInstruments = 2;
 
-/// The raw-frame camera model: reference §7.4's tilt (or straight) ost.yaml K and D, scaled from the
-/// calibration size to endoscope_size_px (pixel centres: x' = (x + 0.5) s − 0.5).
+/// The raw-frame camera model: the scope's calibration (models/storz_<scope>_endoscope_camera.yaml, the
+/// authors' ost.yaml of reference §7.4) scaled from its size to endoscope_size_px (pixel centres:
+/// x' = (x + 0.5) s − 0.5).
 EndoscopeCameraModel makeCameraModel(const Options& o) {
-  double fx, fy, cx, cy, calibration_size;
-  cv::Matx<double, 1, 5> D;
-  if (o.scope == "straight") {
-    fx = 690.18781, fy = 690.49132, cx = 514.89903, cy = 550.98426, calibration_size = 1080.0;
-    D = {-0.392587, 0.150600, -0.001278, -0.000242, 0.0};
-  } else {
-    fx = 1023.50924, fy = 1030.38833, cx = 503.74181, cy = 519.45660, calibration_size = 1000.0;
-    D = {-0.555590, 0.146052, 0.007004, -0.001259, 0.0};
+  const std::string path = o.camera_info_path.empty()
+                               ? robot::modelsDirectory() + "/storz_" + o.scope + "_endoscope_camera.yaml"
+                               : o.camera_info_path;
+  vision::CameraModel calibration;
+  try {
+    calibration = vision::loadCameraInfo(path);
+  } catch (const vision::CameraInfoError& e) {
+    throw SimError(std::string("endoscope calibration: ") + e.what());
   }
+  if (calibration.width != calibration.height) throw SimError("endoscope calibration '" + path + "' is not square");
   const int N = o.endoscope_size_px;
   if (N < 64) throw SimError("endoscope_size_px must be at least 64");
-  const double s = N / calibration_size;
+  const double s = N / static_cast<double>(calibration.width);
+  const Eigen::Matrix3d& K = calibration.K;
   EndoscopeCameraModel cam;
   cam.image_size = {N, N};
-  cam.K = cv::Matx33d(fx * s, 0, (cx + 0.5) * s - 0.5, 0, fy * s, (cy + 0.5) * s - 0.5, 0, 0, 1);
-  cam.D = o.lens_distortion ? D : cv::Matx<double, 1, 5>::zeros();
+  cam.K = cv::Matx33d(K(0, 0) * s, 0, (K(0, 2) + 0.5) * s - 0.5, 0, K(1, 1) * s, (K(1, 2) + 0.5) * s - 0.5, 0, 0, 1);
+  cam.D = cv::Matx<double, 1, 5>::zeros();
+  if (o.lens_distortion) {
+    for (int k = 0; k < 5; ++k) cam.D(0, k) = calibration.D[k];
+  }
   cam.fov_centre_px = {o.fov_centre_x * N, o.fov_centre_y * N};
   cam.fov_radius_px = o.fov_radius * N;
   return cam;

@@ -7,18 +7,14 @@
 #include <gtest/gtest.h>
 #include <opencv2/imgproc.hpp>
 
+#include "test_data.hpp"
+
 namespace pv = pivot::vision;
 
 namespace {
 
 /// The tilt scope of reference §7.4 (1000×1000).
-pv::CameraModel tiltScope() {
-  Eigen::Matrix3d K;
-  K << 1023.50924, 0.0, 503.74181, 0.0, 1030.38833, 519.45660, 0.0, 0.0, 1.0;
-  pv::Vector5d D;
-  D << -0.555590, 0.146052, 0.007004, -0.001259, 0.0;
-  return pv::makeCameraModel(K, D, {1000, 1000}, "tilt");
-}
+pv::CameraModel tiltScope() { return pv::loadCameraInfo(pivot::test::modelsDirectory() + "/storz_tilt_endoscope_camera.yaml"); }
 
 /// Sub-pixel centroid of the bright pixels (above half the maximum) of a grey image.
 cv::Point2d brightCentroid(const cv::Mat& grey) {

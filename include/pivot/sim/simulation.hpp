@@ -71,6 +71,8 @@ struct Options {
   double camera_rate_hz = 30.0;
   int endoscope_size_px = 480;       ///< raw frame is size × size (the real one is 1000 × 1000)
   bool lens_distortion = true;       ///< apply the calibrated plumb_bob distortion
+  /// The scope's calibration (ROS camera_info YAML); empty: models/storz_<scope>_endoscope_camera.yaml.
+  std::string camera_info_path;
   /// The scope's field stop in the raw frame, as fractions of its size. (The real tilt scope's circle is
   /// off-centre and clipped by the frame edge, reference §3.5/§8.1; here it sits inside the frame.)
   double fov_centre_x = 0.52, fov_centre_y = 0.50, fov_radius = 0.42;
