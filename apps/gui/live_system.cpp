@@ -530,18 +530,11 @@ Reply LiveSystem::refusal(servo::Reason reason) const {
   return Reply::refused(status, servo::toString(reason), servo::describe(reason));
 }
 
-Reply LiveSystem::refusalWhileServoing(servo::Reason reason, const std::string& what) const {
-  // The session answers InvalidRequest for a request that is valid but not now: a conflict, not a 400.
-  if (reason == servo::Reason::InvalidRequest && session_->feedback().state == servo::SessionState::Servoing) {
-    return Reply::refused(409, "servoing", what + " is refused while servoing: press STOP first");
-  }
-  return refusal(reason);
-}
 
 Reply LiveSystem::twist(const std::array<double, 6>& twist_camera) {
   const servo::Vector6d twist = Eigen::Map<const servo::Vector6d>(twist_camera.data());
   const servo::Response r = session_->setManualTwist(twist, simTime());
-  if (!r) return refusalWhileServoing(r.reason, "teleoperation");
+  if (!r) return refusal(r.reason);
   return Reply::ok();
 }
 
@@ -559,7 +552,7 @@ Reply LiveSystem::capture() {
   }
   if (frame.image.empty()) return Reply::refused(409, "no_frame", "no camera frame yet");
   const servo::Response r = session_->capture(frame, state);
-  if (!r) return refusalWhileServoing(r.reason, "capture");
+  if (!r) return refusal(r.reason);
   session_->annotateView(r.vertex, camera_world, camera_phantom);  // evaluation only (graph.json)
   rebuildGraphSnapshot();
   std::lock_guard lock(graph_mutex_);

@@ -122,7 +122,6 @@ class LiveSystem final : public Backend {
   Reply onSimulation(std::function<Reply(sim::Simulation&)> task);
   void rebuildGraphSnapshot();
   Reply refusal(servo::Reason reason) const;
-  Reply refusalWhileServoing(servo::Reason reason, const std::string& what) const;
   double simTime() const;
 
   LiveOptions options_;

@@ -36,6 +36,7 @@ const char* toString(Reason reason) {
     case Reason::RcmNotInitialised: return "rcm_not_initialised";
     case Reason::FaultActive: return "fault_active";
     case Reason::InvalidRequest: return "invalid_request";
+    case Reason::Servoing: return "servoing";
     case Reason::PreprocessingFailed: return "preprocessing_failed";
   }
   return "unknown";
@@ -56,6 +57,7 @@ const char* describe(Reason reason) {
     case Reason::RcmNotInitialised: return "the remote centre of motion is not initialised";
     case Reason::FaultActive: return "a fault is active: clear it first";
     case Reason::InvalidRequest: return "invalid request";
+    case Reason::Servoing: return "not while servoing: press STOP first";
     case Reason::PreprocessingFailed: return "the frame could not be processed (no field-of-view circle: check the lighting)";
   }
   return "unknown reason";
@@ -198,7 +200,7 @@ const SessionParams& ServoSession::params() const { return impl_->params; }
 Response ServoSession::initialiseRcm(const JointState& js) {
   Impl& s = *impl_;
   std::lock_guard lock(s.mutex);
-  if (s.state == SessionState::Servoing) return {false, Reason::InvalidRequest};
+  if (s.state == SessionState::Servoing) return {false, Reason::Servoing};
   if (!js.valid || js.position.size() != s.model.nq() || !js.position.allFinite()) {
     return {false, Reason::InvalidJointState};
   }
@@ -221,7 +223,7 @@ Response ServoSession::setManualTwist(const Vector6d& twist_camera, double time_
   if (!twist_camera.allFinite() || !std::isfinite(time_s)) return {false, Reason::InvalidRequest};
   if (s.state == SessionState::Fault) return {false, Reason::FaultActive};
   if (!s.rcm_initialised) return {false, Reason::RcmNotInitialised};
-  if (s.state == SessionState::Servoing) return {false, Reason::InvalidRequest};
+  if (s.state == SessionState::Servoing) return {false, Reason::Servoing};
   if (s.state != SessionState::Manual) {
     s.enterState(SessionState::Manual, Reason::None);
   }
@@ -234,7 +236,7 @@ Response ServoSession::capture(const Frame& frame, const JointState& js) {
   Impl& s = *impl_;
   {
     std::lock_guard lock(s.mutex);
-    if (s.state == SessionState::Servoing) return {false, Reason::InvalidRequest};
+    if (s.state == SessionState::Servoing) return {false, Reason::Servoing};
   }
   if (frame.image.empty()) return {false, Reason::InvalidRequest};
   View view;
@@ -260,7 +262,7 @@ Response ServoSession::capture(const Frame& frame, const JointState& js) {
   }
 
   std::lock_guard lock(s.mutex);
-  if (s.state == SessionState::Servoing) return {false, Reason::InvalidRequest};
+  if (s.state == SessionState::Servoing) return {false, Reason::Servoing};
   const int previous = s.current_vertex;
   const int id = s.graph.addView(std::move(view));
   for (const auto& [other, n] : links) {
@@ -523,7 +525,7 @@ bool ServoSession::annotateView(int id, const Eigen::Isometry3d& camera_world, c
 Response ServoSession::replaceGraph(ViewGraph graph) {
   Impl& s = *impl_;
   std::lock_guard lock(s.mutex);
-  if (s.state == SessionState::Servoing) return {false, Reason::InvalidRequest};
+  if (s.state == SessionState::Servoing) return {false, Reason::Servoing};
   s.graph = std::move(graph);
   s.current_vertex = -1;
   s.target_vertex = -1;

@@ -120,6 +120,11 @@ TEST(ServoSession, ServoesToAStoredViewAndConvergesWithZeroVelocity) {
   ASSERT_TRUE(r.session.execute(0));
   EXPECT_EQ(r.session.feedback().state, SessionState::Servoing);
   EXPECT_EQ(r.session.feedback().path, (std::vector<int>{1, 0}));
+  // Teleoperation and capture wait until the servo stops; the refusal changes nothing.
+  EXPECT_EQ(r.session.setManualTwist(twistVz(0.01), r.t).reason, Reason::Servoing);
+  EXPECT_EQ(r.session.capture(r.frame(0, 0), r.js).reason, Reason::Servoing);
+  EXPECT_EQ(r.session.feedback().state, SessionState::Servoing);
+  EXPECT_EQ(r.session.graphSnapshot().numViews(), 2);
   // The synthetic image does not move with the arm: showing view 1 first, the servo passes vertex 1
   // (MPD < 5 px), then showing view 0, it converges.
   r.session.processFrame(r.frame(25, -10));

@@ -55,6 +55,7 @@ enum class Reason {
   RcmNotInitialised,      ///< initialiseRcm() not called
   FaultActive,            ///< a fault must be cleared first
   InvalidRequest,         ///< malformed input (non-finite twist, empty frame, …)
+  Servoing,               ///< a valid request that must wait until the servo stops (twist, capture, …)
   PreprocessingFailed,    ///< capture refused: no field-of-view circle / bad frame
 };
 /// The reason in words, for logs and the GUI.
