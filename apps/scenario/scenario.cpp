@@ -97,11 +97,10 @@ class Runner {
     drive({.vz = 0.012, .duration_s = 2.0});
     const int close_up_a = capture("close-up A");
     drive({.wx = -0.05, .wz = 0.08, .duration_s = 1.6});
-    const int close_up_b = capture("close-up B (further examination)");
+    capture("close-up B (further examination)");
     drive({.vz = -0.025, .duration_s = 2.0});
     drive({.wx = -0.05, .wy = 0.12, .duration_s = 2.5});
-    const int tool_area = capture("tool-insertion area");
-    (void)close_up_b;
+    capture("tool-insertion area");  // the current view when the servo starts
 
     int target = overview;
     switch (kind_) {
@@ -131,7 +130,6 @@ class Runner {
         break;
       }
     }
-    (void)tool_area;
 
     sim_.resetLimitViolations();
     snapshots_.emplace_back("servo_start.png", sim_.renderEndoscope());

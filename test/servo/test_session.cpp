@@ -30,6 +30,12 @@ struct Rig {
   Frame frame(double dx, double dy) {
     return Frame{test::endoscopeFrame(tex, 480, dx, dy), t, ++sequence};
   }
+  // RCM at the trocar, view 0 stored, servoing towards it.
+  void startServoToFirstView() {
+    ASSERT_TRUE(session.initialiseRcm(js));
+    ASSERT_TRUE(session.capture(frame(0, 0), js));
+    ASSERT_TRUE(session.execute(0));
+  }
   ControlCommand tick(double dt = 0.005) {
     t += dt;
     js.time_s = t;
@@ -147,9 +153,7 @@ TEST(ServoSession, ServoesToAStoredViewAndConvergesWithZeroVelocity) {
 
 TEST(ServoSession, WatchdogsHoldThenAbort) {
   Rig r;
-  ASSERT_TRUE(r.session.initialiseRcm(r.js));
-  ASSERT_TRUE(r.session.capture(r.frame(0, 0), r.js));
-  ASSERT_TRUE(r.session.execute(0));
+  ASSERT_NO_FATAL_FAILURE(r.startServoToFirstView());
   r.session.processFrame(r.frame(4, 0));
   EXPECT_TRUE(r.tick().moving);
   // Black frames: no valid homography. Within 0.5 s it holds still, after 3 s it aborts.
@@ -171,9 +175,7 @@ TEST(ServoSession, WatchdogsHoldThenAbort) {
 
 TEST(ServoSession, FrozenFrameAbortsAsFramesLost) {
   Rig r;
-  ASSERT_TRUE(r.session.initialiseRcm(r.js));
-  ASSERT_TRUE(r.session.capture(r.frame(0, 0), r.js));
-  ASSERT_TRUE(r.session.execute(0));
+  ASSERT_NO_FATAL_FAILURE(r.startServoToFirstView());
   const Frame frozen = r.frame(4, 0);
   for (int k = 0; k < 700; ++k) {
     if (k % 6 == 0) r.session.processFrame(frozen);  // same sequence number: the same frame again
@@ -185,9 +187,7 @@ TEST(ServoSession, FrozenFrameAbortsAsFramesLost) {
 
 TEST(ServoSession, CancelStopsWithinOneControlPeriod) {
   Rig r;
-  ASSERT_TRUE(r.session.initialiseRcm(r.js));
-  ASSERT_TRUE(r.session.capture(r.frame(0, 0), r.js));
-  ASSERT_TRUE(r.session.execute(0));
+  ASSERT_NO_FATAL_FAILURE(r.startServoToFirstView());
   r.session.processFrame(r.frame(4, 0));
   EXPECT_TRUE(r.tick().moving);
   r.session.cancel();

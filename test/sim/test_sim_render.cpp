@@ -2,12 +2,10 @@
 // repositioning and instruments in the image, and enough texture for a homography.
 #include <pivot/sim/simulation.hpp>
 
-#ifdef PIVOT_SIM_TEST_HAS_VISION
 #include <pivot/vision/camera_model.hpp>
 #include <pivot/vision/fov_circle.hpp>
 #include <pivot/vision/homography.hpp>
 #include <pivot/vision/preprocess.hpp>
-#endif
 
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
@@ -55,9 +53,6 @@ TEST(SimRender, FramesAreCapturedAt30HzWithTheirTime) {
 }
 
 TEST(SimRender, FieldOfViewIsWhereTheOpticsPutIt) {
-#ifndef PIVOT_SIM_TEST_HAS_VISION
-  GTEST_SKIP() << "pivot::vision not built: its circle detector is the reference here";
-#else
   Simulation sim(testOptions());
   driveTo(sim, 0.07);
   const cv::Mat frame = sim.renderEndoscope();
@@ -73,7 +68,6 @@ TEST(SimRender, FieldOfViewIsWhereTheOpticsPutIt) {
   cv::bitwise_not(mask, outside_mask);
   EXPECT_LT(cv::mean(frame, outside_mask)[1], 3.0);
   EXPECT_GT(cv::mean(frame, mask)[2], 40.0);
-#endif
 }
 
 TEST(SimRender, SameSeedSameBytesOtherSeedOtherNoiseOnly) {
@@ -171,9 +165,6 @@ TEST(SimRender, MovingAnInstrumentChangesPixelsOnlyWhereItIs) {
 }
 
 TEST(SimRender, NearbyViewsGiveAHomographyWithManyInliers) {
-#ifndef PIVOT_SIM_TEST_HAS_VISION
-  GTEST_SKIP() << "pivot::vision not built";
-#else
   Simulation sim(testOptions());
   vision::Preprocessor preprocessor(toVisionCameraModel(sim.endoscopeCameraModel()));
   const vision::HomographyEstimator estimator;  // SIFT, ratio 0.7
@@ -193,7 +184,6 @@ TEST(SimRender, NearbyViewsGiveAHomographyWithManyInliers) {
               result.current_features, result.matches, result.inliers, result.mpd_px);
   ASSERT_TRUE(result.ok()) << vision::toString(result.status);
   EXPECT_GE(result.inliers, 100);
-#endif
 }
 
 TEST(SimRender, OverviewShowsTheScene) {
