@@ -3,6 +3,8 @@
 /// The ports that a real arm, a real camera and the simulator implement (ARCHITECTURE.md, servo layer).
 /// Nothing above the servo layer knows who implements them.
 
+#include <pivot/robot/joint_vector.hpp>
+
 #include <Eigen/Core>
 #include <opencv2/core/mat.hpp>
 
@@ -12,10 +14,15 @@
 namespace pivot::servo {
 
 /// Joint state of the arm at one instant.
+/// Joint vectors are stored inline (robot::JointVector): copying a state never allocates.
 struct JointState {
   double time_s = 0.0;          ///< on the clock of the implementation (simulated or wall-clock)
-  Eigen::VectorXd position;     ///< rad
-  Eigen::VectorXd velocity;     ///< rad/s (may be estimated)
+  robot::JointVector position;  ///< rad
+  robot::JointVector velocity;  ///< rad/s (may be estimated)
+  /// External joint torques (N·m) as the arm estimates them (KUKA: LBRState.external_torque); size 0
+  /// when the arm does not measure them.
+  robot::JointVector external_torque;
+  std::uint64_t sequence = 0;   ///< increases by one per new measurement
   bool valid = false;
 };
 
