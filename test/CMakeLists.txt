@@ -45,3 +45,8 @@ foreach(layer robot control vision servo sim gui apps)
     add_subdirectory(${layer})
   endif()
 endforeach()
+
+# The repository cites only itself: docs/method.md anchors and equation labels exist, nothing points outside.
+add_test(NAME docs.citations
+  COMMAND ${CMAKE_COMMAND} -DPIVOT_ROOT=${PROJECT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/docs/check_citations.cmake)
+set_tests_properties(docs.citations PROPERTIES LABELS unit TIMEOUT 60)
