@@ -111,6 +111,6 @@ endforeach()
 
 list(LENGTH files n)
 if(problems GREATER 0)
-  message(FATAL_ERROR "${problems} citation problem(s) in ${n} files (fix: run the citation rewrite, or add the anchor)")
+  message(FATAL_ERROR "${problems} citation problem(s) in ${n} files (cite docs/ inside the repository; add a missing anchor to docs/method.md)")
 endif()
 message(STATUS "citations: ${n} files, every citation points inside the repository and exists")
