@@ -37,7 +37,7 @@ find_package(Threads REQUIRED)
 set(PIVOT_MODELS_SOURCE_DIR "${PROJECT_SOURCE_DIR}/models")
 
 # Layers, top to bottom (ARCHITECTURE.md): each uses only the layers before it.
-foreach(layer robot control vision servo)
+foreach(layer robot control vision servo runtime)
   if(EXISTS "${PROJECT_SOURCE_DIR}/src/${layer}/CMakeLists.txt")
     add_subdirectory(src/${layer})
   endif()

@@ -1,4 +1,4 @@
 # The paper's clinical scenarios in the simulator (used by `pivot scenario` and its tests).
 add_library(pivot_scenario STATIC scenario.cpp plot.cpp)
 target_include_directories(pivot_scenario PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(pivot_scenario PUBLIC pivot::servo pivot::sim PRIVATE pivot_options nlohmann_json::nlohmann_json)
+target_link_libraries(pivot_scenario PUBLIC pivot::runtime pivot::servo pivot::sim PRIVATE pivot_options nlohmann_json::nlohmann_json)

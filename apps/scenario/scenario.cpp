@@ -3,7 +3,8 @@
 #include "plot.hpp"
 
 #include <pivot/robot/endoscope.hpp>
-#include <pivot/sim/simulation.hpp>
+#include <pivot/runtime/runtime.hpp>
+#include <pivot/sim/backend.hpp>
 #include <pivot/vision/camera_model.hpp>
 
 #include <nlohmann/json.hpp>
@@ -52,7 +53,6 @@ Kind kindFromName(const std::string& text) {
 namespace {
 
 constexpr double kDeg = std::numbers::pi / 180.0;
-constexpr double kControlPeriod_s = 0.005;  // 200 Hz (ARCHITECTURE.md)
 
 // Scripted teleoperation, as a surgeon would drive with the GUI's keys (camera frame, P_b DOF).
 struct Move {
@@ -70,24 +70,38 @@ double angleBetween(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
   return Eigen::AngleAxisd(a.transpose() * b).angle();
 }
 
+std::string fixed(double v, int precision = 6) {
+  std::ostringstream s;
+  s.setf(std::ios::fixed);
+  s.precision(precision);
+  s << v;
+  return s.str();
+}
+
+// The protocol, scripted through the runtime's requests and the world's scene controls — what a surgeon and
+// an assistant do at the GUI. The runtime runs on the simulator's clock, so every number is deterministic.
 class Runner {
  public:
   Runner(Kind kind, const Options& options)
       : kind_(kind),
         options_(options),
-        sim_(simOptions(options)),
-        model_(robot::loadEndoscopeRobot(robot::defaultUrdfPath(), robot::tiltEndoscope())),
-        session_(model_, robot::tiltEndoscope(), sim::toVisionCameraModel(sim_.endoscopeCameraModel()), sessionParams(options)) {}
+        model_(robot::loadEndoscopeRobot(options.urdf_path.empty() ? robot::defaultUrdfPath() : options.urdf_path,
+                                         robot::tiltEndoscope())),
+        runtime_(model_, robot::tiltEndoscope(), makeBackends(options, model_), sessionParams(options), runtimeOptions(options)),
+        world_(*runtime_.backends().world) {}
 
   Metrics run() {
     const auto wall_start = std::chrono::steady_clock::now();
     Metrics m;
     m.scenario = name(kind_);
     m.seed = options_.seed;
+    runtime_.start();
 
     // The paper's protocol: the robot holds the scope tip at the trocar, λ = 1 …
-    step(0.05);
-    if (!session_.initialiseRcm(sim_.robot().readJointState())) throw std::runtime_error("RCM initialisation refused");
+    runtime_.runFor(0.05);
+    if (const servo::Response r = runtime_.initialiseRcm(); !r) {
+      throw std::runtime_error(std::string("RCM initialisation refused: ") + servo::describe(r.reason));
+    }
     say("RCM initialised at the trocar (lambda = 1)");
     // … the user drives the scope through the trocar into the phantom …
     drive({.vz = 0.02, .duration_s = 3.5});
@@ -119,11 +133,11 @@ class Runner {
         if (back.state != SessionState::Converged) {
           m.failure = std::string("return to the overview failed: ") + servo::describe(back.reason);
         }
-        sim::PhantomPose pose;
-        if (kind_ == Kind::RepositionCw) pose.rotation_rad = -15.0 * kDeg;  // clockwise seen from above
-        if (kind_ == Kind::RepositionCcw) pose.rotation_rad = 10.0 * kDeg;
-        if (kind_ == Kind::RepositionTilt) pose.tilt_rad = 5.0 * kDeg;
-        sim_.movePhantomTo(pose, 2.0);
+        double rotation = 0.0, tilt = 0.0;
+        if (kind_ == Kind::RepositionCw) rotation = -15.0 * kDeg;  // clockwise seen from above
+        if (kind_ == Kind::RepositionCcw) rotation = 10.0 * kDeg;
+        if (kind_ == Kind::RepositionTilt) tilt = 5.0 * kDeg;
+        act("phantom", "move_to " + fixed(rotation, 12) + " " + fixed(tilt, 12) + " 2.0");
         hold(2.2);
         say("phantom repositioned");
         target = overview;
@@ -131,17 +145,17 @@ class Runner {
       }
     }
 
-    sim_.resetLimitViolations();
-    snapshots_.emplace_back("servo_start.png", sim_.renderEndoscope());
+    world_.resetLimitViolations();
+    snapshot("servo_start.png");
     const ServoOutcome outcome = servo(target, true);
-    snapshots_.emplace_back("servo_end.png", sim_.renderEndoscope());
-    const sim::LimitViolations violations = sim_.limitViolations();
-    m.limit_violations = violations.position + violations.velocity + violations.rejected;
+    snapshot("servo_end.png");
+    m.limit_violations = world_.limitViolations().total();
 
     // Metrics, as in the paper.
-    const servo::ViewGraph graph = session_.graphSnapshot();
+    const servo::ViewGraph graph = runtime_.session().graphSnapshot();
     const servo::View& goal = graph.view(target);
-    const sim::GroundTruth end = sim_.groundTruth();
+    const runtime::WorldTruth end = world_.truth();
+    if (!goal.ground_truth_camera_phantom) throw std::runtime_error("the target view has no ground truth");
     const Eigen::Isometry3d T_target = end.T_world_phantom * *goal.ground_truth_camera_phantom;
     m.tip_deviation_mm = 1e3 * (end.T_world_camera.translation() - T_target.translation()).norm();
     const Eigen::VectorXd dq_deg = (end.q - goal.joint_positions).cwiseAbs() / kDeg;
@@ -151,7 +165,7 @@ class Runner {
     m.camera_rotation_deg = angleBetween(outcome.start_camera.linear(), end.T_world_camera.linear()) / kDeg;
     m.execution_time_s = outcome.duration_s;
     m.path_length = static_cast<int>(outcome.path.size());
-    std::tie(m.final_mpd_mean_px, m.final_mpd_std_px) = session_.finalMpd();
+    std::tie(m.final_mpd_mean_px, m.final_mpd_std_px) = runtime_.session().finalMpd();
     double sum = 0, sum_sq = 0, worst = 0;
     for (const Sample& s : samples_) {
       sum += s.rcm_deviation_m;
@@ -166,7 +180,7 @@ class Runner {
     m.samples = std::move(samples_);
     m.snapshots = std::move(snapshots_);
     m.graph = std::make_shared<servo::ViewGraph>(graph);
-    m.simulated_time_s = sim_.time();
+    m.simulated_time_s = runtime_.clock().now();
     if (outcome.state != SessionState::Converged) {
       m.failure = std::string("servo ended ") + servo::toString(outcome.state) +
                   (outcome.reason != servo::Reason::None ? std::string(": ") + servo::describe(outcome.reason) : "");
@@ -175,8 +189,12 @@ class Runner {
     m.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
     say(std::string(m.success ? "converged" : "FAILED: " + m.failure) + " in " + std::to_string(m.execution_time_s) +
         " s, tip deviation " + std::to_string(m.tip_deviation_mm) + " mm");
+    events_ = runtime_.recorder().events();
+    runtime_.shutdown();
     return m;
   }
+
+  const std::vector<runtime::RecordEvent>& events() const { return events_; }
 
  private:
   struct ServoOutcome {
@@ -187,12 +205,24 @@ class Runner {
     Eigen::Isometry3d start_camera = Eigen::Isometry3d::Identity();
   };
 
-  static sim::Options simOptions(const Options& o) {
-    sim::Options s;
-    s.noise_seed = o.seed;
-    return s;
+  static runtime::Backends makeBackends(const Options& o, const robot::RobotModel& model) {
+    runtime::BackendRequest request;
+    request.robot = "sim";
+    request.model = &model;
+    request.urdf_path = o.urdf_path.empty() ? robot::defaultUrdfPath() : o.urdf_path;
+    request.scope = "tilt";
+    request.options["seed"] = std::to_string(o.seed);
+    runtime::Backends b;
+    if (o.make_backends) {
+      b = o.make_backends(request);
+    } else {
+      runtime::BackendFactory factory;
+      sim::registerBackends(factory);
+      b = factory.make(request);
+    }
+    if (!b.world) throw std::runtime_error("the scenario needs a simulated world (ground truth and scene controls)");
+    return b;
   }
-
 
   static servo::SessionParams sessionParams(const Options& o) {
     servo::SessionParams p;
@@ -200,75 +230,54 @@ class Runner {
     return p;
   }
 
+  static runtime::RuntimeOptions runtimeOptions(const Options& o) {
+    runtime::RuntimeOptions r;
+    r.vision_latency_s = o.vision_latency_s;
+    return r;
+  }
+
   void say(const std::string& line) {
-    if (options_.progress) options_.progress(std::string(name(kind_)) + " [t=" + fmt(sim_.time()) + " s] " + line);
+    if (options_.progress) options_.progress(std::string(name(kind_)) + " [t=" + fmt(runtime_.clock().now()) + " s] " + line);
   }
-  static std::string fmt(double v) {
-    std::ostringstream s;
-    s.setf(std::ios::fixed);
-    s.precision(2);
-    s << v;
-    return s.str();
-  }
+  static std::string fmt(double v) { return fixed(v, 2); }
 
-  // One control period: physics, camera, session, command.
-  void tick(bool with_vision) {
-    sim_.advanceTo(sim_.time() + kControlPeriod_s);
-    const servo::JointState js = sim_.robot().readJointState();
-    if (with_vision) {
-      // One vision worker that needs vision_latency_s per frame: it takes the newest frame when idle and
-      // its result reaches the session that much later (older frames are skipped, as on a real machine).
-      if (processing_ && sim_.time() + 1e-9 >= processing_done_s_) {
-        session_.processFrame(in_process_);
-        processing_ = false;
-      }
-      servo::Frame frame;
-      if (!processing_ && sim_.endoscopeCamera().latestFrame(frame) && frame.sequence != last_sequence_) {
-        last_sequence_ = frame.sequence;
-        if (options_.vision_latency_s <= 0.0) {
-          session_.processFrame(frame);
-        } else {
-          in_process_ = frame;
-          processing_ = true;
-          processing_done_s_ = sim_.time() + options_.vision_latency_s;
-        }
-      }
-    } else {
-      processing_ = false;
+  void act(const std::string& target, const std::string& action) {
+    if (const std::string error = world_.act(target, action); !error.empty()) {
+      throw std::runtime_error("scene control " + target + " '" + action + "' refused: " + error);
     }
-    const servo::ControlCommand cmd = session_.controlStep(js);
-    sim_.robot().commandJointPositions(cmd.q_command);
   }
 
-  void step(double seconds) {
-    for (double t = 0; t < seconds; t += kControlPeriod_s) tick(false);
+  void snapshot(const std::string& file) {
+    runtime::Frame frame;
+    if (runtime_.backends().camera->latestFrame(frame)) snapshots_.emplace_back(file, frame.image.clone());
   }
 
+  // Teleoperation as the GUI's keys do it: the twist refreshed well within the dead-man timeout.
   void drive(const Move& move) {
     const Vector6d twist = twistOf(move);
-    for (double t = 0; t < move.duration_s; t += kControlPeriod_s) {
-      session_.setManualTwist(twist, sim_.time());
-      tick(false);
+    constexpr double kRefresh_s = 0.05;
+    const double end = runtime_.clock().now() + move.duration_s;
+    while (runtime_.clock().now() + 1e-9 < end) {
+      runtime_.twist(twist);
+      runtime_.runUntil(std::min(end, runtime_.clock().now() + kRefresh_s));
     }
-    session_.setManualTwist(Vector6d::Zero(), sim_.time());  // key released
-    step(0.1);
+    runtime_.twist(Vector6d::Zero());  // key released
+    runtime_.runFor(0.1);
   }
 
   void hold(double seconds) {
-    session_.cancel();
-    step(seconds);
+    runtime_.stop();
+    runtime_.runFor(seconds);
   }
 
   int capture(const std::string& label) {
-    step(2.0 / sim_.options().camera_rate_hz);  // a frame taken after the arm came to rest
-    servo::Frame frame;
-    if (!sim_.endoscopeCamera().latestFrame(frame)) throw std::runtime_error("no endoscope frame to capture");
-    const servo::Response r = session_.capture(frame, sim_.robot().readJointState());
+    runtime_.runFor(2.0 / runtime_.backends().camera->frameRate());  // a frame taken after the arm came to rest
+    const runtime::WorldTruth gt = world_.truth();
+    const servo::Response r = runtime_.capture();
     if (!r) throw std::runtime_error("capture of the " + label + " view refused: " + servo::describe(r.reason));
-    const sim::GroundTruth gt = sim_.groundTruth();
-    session_.annotateView(r.vertex, gt.T_world_camera, gt.T_world_phantom.inverse() * gt.T_world_camera);
+    runtime_.session().annotateView(r.vertex, gt.T_world_camera, gt.T_world_phantom.inverse() * gt.T_world_camera);
     std::string links;
-    for (const servo::Edge& e : session_.graphSnapshot().edges()) {
+    for (const servo::Edge& e : runtime_.session().graphSnapshot().edges()) {
       if (e.b == r.vertex) links += " " + std::to_string(e.a) + "(" + std::to_string(e.inliers) + " inliers)";
     }
     say("captured view " + std::to_string(r.vertex) + ": " + label + "; linked to" + (links.empty() ? " nothing" : links));
@@ -278,44 +287,43 @@ class Runner {
   void startInstruments() {
     std::mt19937_64 rng(options_.seed);
     std::uniform_real_distribution<double> jitter(-0.05, 0.05);
-    const double t0 = sim_.time();
     for (int i = 0; i < 2; ++i) {
-      std::vector<sim::InstrumentWaypoint> path;
-      path.push_back({t0, {0.0, 0.0, 0.0}});
-      path.push_back({t0 + 1.5, {jitter(rng), jitter(rng), 0.15}});  // inserted down to the organs
+      std::string path = "path 0 0 0 0";
+      const double yaw = jitter(rng), pitch = jitter(rng);
+      path += " 1.5 " + fixed(yaw, 12) + " " + fixed(pitch, 12) + " 0.15";  // inserted down to the organs
       for (int k = 1; k <= 30; ++k) {  // "moving rings": the tips wander over the organ surface
         const double phase = k * 0.9 + 2.0 * i + jitter(rng);
-        path.push_back({t0 + 1.5 + k * 0.8, {0.10 * std::sin(phase), 0.06 * std::cos(phase), 0.145 + 0.015 * std::sin(2 * phase)}});
+        path += " " + fixed(1.5 + k * 0.8, 12) + " " + fixed(0.10 * std::sin(phase), 12) + " " + fixed(0.06 * std::cos(phase), 12) +
+                " " + fixed(0.145 + 0.015 * std::sin(2 * phase), 12);
       }
-      sim_.setInstrumentPath(i, std::move(path));
+      act("instrument:" + std::to_string(i), path);
     }
-    step(1.5);  // the tools are in before the servo starts
+    runtime_.runFor(1.5);  // the tools are in before the servo starts
     say("instruments inserted and moving");
   }
 
   ServoOutcome servo(int target, bool record) {
     ServoOutcome out;
-    out.start_camera = sim_.groundTruth().T_world_camera;
-    const servo::Response r = session_.execute(target);
+    out.start_camera = world_.truth().T_world_camera;
+    const servo::Response r = runtime_.execute(target);
     if (!r) {
       out.state = SessionState::Aborted;
       out.reason = r.reason;
       return out;
     }
-    out.path = session_.feedback().path;
+    out.path = runtime_.session().feedback().path;
     std::string path_text;
     for (int v : out.path) path_text += (path_text.empty() ? "" : " -> ") + std::to_string(v);
     say("servo to view " + std::to_string(target) + " along " + path_text);
-    const double t0 = sim_.time();
+    const double t0 = runtime_.clock().now();
     int last_index = 0;
     double last_report = t0;
-    while (sim_.time() - t0 < options_.servo_timeout_s) {
-      tick(true);
-      const servo::Feedback f = session_.feedback();
+    const auto keep_running = [&](const runtime::Telemetry& tele) {
+      const servo::Feedback& f = tele.session;
       if (record) {
         Sample s;
-        const sim::GroundTruth gt = sim_.groundTruth();
-        s.time_s = sim_.time() - t0;
+        const runtime::WorldTruth gt = world_.truth();
+        s.time_s = tele.time_s - t0;
         s.rcm_deviation_m = gt.rcm_deviation_m;
         s.task_error = f.task_error;
         s.mpd_px = f.mpd_px;
@@ -325,45 +333,44 @@ class Runner {
         s.q = gt.q;
         s.camera_position = gt.T_world_camera.translation();
         samples_.push_back(std::move(s));
-        if (f.path_index != last_index) switch_times_.push_back(sim_.time() - t0);
+        if (f.path_index != last_index) switch_times_.push_back(tele.time_s - t0);
       }
       if (f.path_index != last_index) {
         say("reached view " + std::to_string(f.current_vertex) + " (early convergence, MPD " + fmt(f.mpd_px) + " px)");
         last_index = f.path_index;
       }
-      if (sim_.time() - last_report >= 2.0) {
+      if (tele.time_s - last_report >= 2.0) {
         say("servoing: MPD " + fmt(f.mpd_px) + " px, RCM deviation " + fmt(1e3 * f.rcm_deviation_m) + " mm");
-        last_report = sim_.time();
+        last_report = tele.time_s;
       }
       if (f.state != SessionState::Servoing) {
         out.state = f.state;
         out.reason = f.reason;
-        break;
+        return false;
       }
-    }
-    out.duration_s = sim_.time() - t0;
-    if (out.state == SessionState::Idle) {  // timed out while still servoing
-      session_.cancel();
+      return true;
+    };
+    const bool ended = runtime_.runWhile(keep_running, options_.servo_timeout_s);
+    out.duration_s = runtime_.clock().now() - t0;
+    if (!ended) {  // timed out while still servoing
+      runtime_.stop();
       out.state = SessionState::Aborted;
       out.reason = servo::Reason::None;
     }
     if (record && out.state == SessionState::Converged) switch_times_.push_back(out.duration_s);
-    step(0.1);
+    runtime_.runFor(0.1);
     return out;
   }
 
   Kind kind_;
   Options options_;
-  sim::Simulation sim_;
   robot::RobotModel model_;
-  servo::ServoSession session_;
-  std::uint64_t last_sequence_ = 0;
-  bool processing_ = false;
-  double processing_done_s_ = 0.0;
-  servo::Frame in_process_;
+  runtime::Runtime runtime_;
+  runtime::WorldPort& world_;
   std::vector<Sample> samples_;
   std::vector<double> switch_times_;
   std::vector<std::pair<std::string, cv::Mat>> snapshots_;
+  std::vector<runtime::RecordEvent> events_;
 };
 
 nlohmann::json metricsJson(const Metrics& m) {
@@ -400,7 +407,8 @@ void writeResults(const Metrics& m, const fs::path& dir, bool figures) {
 
   std::ostringstream csv;
   csv << "time_s,rcm_deviation_mm,e_vx,e_vy,e_vz,e_wx,e_wy,e_wz,mpd_px,current_vertex,target_vertex,next_vertex";
-  for (int j = 1; j <= 7; ++j) csv << ",q" << j;
+  const Eigen::Index joints = m.samples.empty() ? 0 : m.samples.front().q.size();
+  for (Eigen::Index j = 1; j <= joints; ++j) csv << ",q" << j;
   csv << ",camera_x,camera_y,camera_z\n";
   csv.precision(9);
   for (const Sample& s : m.samples) {
@@ -458,7 +466,15 @@ void writeResults(const Metrics& m, const fs::path& dir, bool figures) {
 Metrics run(Kind kind, const Options& options) {
   Runner runner(kind, options);
   Metrics m = runner.run();
-  if (!options.out_dir.empty()) writeResults(m, fs::path(options.out_dir) / name(kind), options.write_figures);
+  if (!options.out_dir.empty()) {
+    const fs::path dir = fs::path(options.out_dir) / name(kind);
+    writeResults(m, dir, options.write_figures);
+    std::ostringstream log;
+    log.setf(std::ios::fixed);
+    log.precision(3);
+    for (const runtime::RecordEvent& e : runner.events()) log << e.time_s << '\t' << e.text.data() << '\n';
+    writeText(dir / "events.log", log.str());
+  }
   return m;
 }
 

@@ -5,6 +5,7 @@
 /// session's manual mode, then servo as the protocol says, measuring as the paper measured.
 /// Deterministic: runs on simulated time, seeded.
 
+#include <pivot/runtime/backend_factory.hpp>
 #include <pivot/servo/session.hpp>
 
 #include <cstdint>
@@ -33,6 +34,12 @@ struct Options {
   /// worker; frames arriving meanwhile are skipped). Simulated, so results do not depend on this machine.
   double vision_latency_s = 0.1;
   std::function<void(const std::string&)> progress;  ///< one line per protocol step
+  /// The arm: a URDF carrying the tilt scope; empty = the default (LBR Med 7). The simulated world and the
+  /// controller are built from the same file.
+  std::string urdf_path;
+  /// Builds the ports instead of the in-process simulator (e.g. the simulator in a child process over DDS);
+  /// it must provide a world (ground truth, scene controls). Empty: sim::makeBackends on simulated time.
+  std::function<runtime::Backends(const runtime::BackendRequest&)> make_backends;
 };
 
 /// One row of the time series (every control period while servoing).
@@ -42,7 +49,7 @@ struct Sample {
   servo::Vector6d task_error = servo::Vector6d::Zero();
   double mpd_px = -1.0;
   int current_vertex = -1, target_vertex = -1, next_vertex = -1;
-  Eigen::VectorXd q;
+  robot::JointVector q;
   Eigen::Vector3d camera_position = Eigen::Vector3d::Zero();
 };
 

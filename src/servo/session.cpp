@@ -38,6 +38,7 @@ const char* toString(Reason reason) {
     case Reason::InvalidRequest: return "invalid_request";
     case Reason::Servoing: return "servoing";
     case Reason::PreprocessingFailed: return "preprocessing_failed";
+    case Reason::RobotLost: return "robot_lost";
   }
   return "unknown";
 }
@@ -59,6 +60,7 @@ const char* describe(Reason reason) {
     case Reason::InvalidRequest: return "invalid request";
     case Reason::Servoing: return "not while servoing: press STOP first";
     case Reason::PreprocessingFailed: return "the frame could not be processed (no field-of-view circle: check the lighting)";
+    case Reason::RobotLost: return "no joint state from the robot for too long (robot link lost)";
   }
   return "unknown reason";
 }
@@ -151,9 +153,9 @@ struct ServoSession::Impl {
   bool have_control_time = false;
   double refused_since = -1.0;
   bool holding = false;
-  Eigen::VectorXd hold_q;
-  Eigen::VectorXd last_valid_q;
-  Eigen::VectorXd last_command_q;
+  robot::JointVector hold_q;
+  robot::JointVector last_valid_q;
+  robot::JointVector last_command_q;
   double rcm_deviation = 0.0;
 
   void enterState(SessionState s, Reason r) {
@@ -165,14 +167,14 @@ struct ServoSession::Impl {
     if (s != SessionState::Manual) manual_twist.setZero();
   }
 
-  ControlCommand hold(const Eigen::VectorXd& q) {
+  ControlCommand hold(const robot::JointVector& q) {
     if (!holding) {
       hold_q = q;  // latch where the arm is: no drift towards an older set-point
       holding = true;
     }
     ControlCommand cmd;
     cmd.q_command = hold_q;
-    cmd.qd_command = Eigen::VectorXd::Zero(model.nq());
+    cmd.qd_command = robot::JointVector::Zero(model.nq());
     cmd.moving = false;
     last_command_q = cmd.q_command;
     return cmd;
@@ -320,53 +322,73 @@ bool ServoSession::clearFault() {
   return true;
 }
 
-void ServoSession::processFrame(const Frame& frame) {
+void ServoSession::noteFrame(std::uint64_t sequence, double time_s) {
   Impl& s = *impl_;
+  std::lock_guard lock(s.mutex);
+  if (s.have_frame_sequence && sequence == s.last_frame_sequence) return;  // same frame again
+  s.have_frame_sequence = true;
+  s.last_frame_sequence = sequence;
+  s.last_new_frame_time = time_s;
+}
+
+void ServoSession::processFrame(const Frame& frame) {
+  noteFrame(frame.sequence, frame.time_s);
+  applyAnalysis(analyseFrame(frame));
+}
+
+FrameAnalysis ServoSession::analyseFrame(const Frame& frame) {
+  Impl& s = *impl_;
+  FrameAnalysis a;
+  a.sequence = frame.sequence;
+  a.time_s = frame.time_s;
   vision::ViewFeatures target;
-  std::uint64_t generation = 0;
   {
     std::lock_guard lock(s.mutex);
-    if (s.have_frame_sequence && frame.sequence == s.last_frame_sequence) return;  // same frame again
-    s.have_frame_sequence = true;
-    s.last_frame_sequence = frame.sequence;
-    s.last_new_frame_time = frame.time_s;
-    if (s.state != SessionState::Servoing) return;
+    if (s.state != SessionState::Servoing) return a;
     target = s.graph.view(s.path[static_cast<std::size_t>(s.path_index)]).features;
-    generation = s.goal_generation;
+    a.generation = s.goal_generation;
+    a.relevant = true;
   }
 
   // Heavy work without the state lock: the control loop keeps running on the previous task error.
   vision::HomographyResult h;
   Eigen::Matrix3d K = Eigen::Matrix3d::Identity();
-  bool processed_ok = false;
   if (!frame.image.empty()) {
     std::lock_guard vision_lock(s.vision_mutex);
     vision::ProcessedFrame processed;
     if (s.preprocessor.process(frame.image, processed) == vision::PreprocessStatus::Ok) {
-      processed_ok = true;
+      a.processed_ok = true;
       K = processed.K;
       h = s.estimator.estimate(target, s.estimator.describe(processed.image));
     }
   }
   Vector6d e_t = Vector6d::Zero();
-  const bool valid = processed_ok && h.ok() &&
-                     control::homographyTaskError(h.G, K, e_t) == control::TaskStatus::Ok && e_t.allFinite();
+  a.valid = a.processed_ok && h.ok() &&
+            control::homographyTaskError(h.G, K, e_t) == control::TaskStatus::Ok && e_t.allFinite();
+  a.inliers = a.processed_ok ? h.inliers : 0;
+  a.mpd_px = h.mpd_px;
+  a.task_error = e_t;
+  return a;
+}
 
+void ServoSession::applyAnalysis(const FrameAnalysis& a) {
+  Impl& s = *impl_;
+  if (!a.relevant) return;
   std::lock_guard lock(s.mutex);
-  if (s.state != SessionState::Servoing || generation != s.goal_generation) return;  // goal changed meanwhile
-  s.homography_valid = valid;
-  if (!valid) {
-    s.inliers = processed_ok ? h.inliers : 0;
+  if (s.state != SessionState::Servoing || a.generation != s.goal_generation) return;  // goal changed meanwhile
+  s.homography_valid = a.valid;
+  if (!a.valid) {
+    s.inliers = a.inliers;
     return;  // the watchdog in controlStep decides between hold and abort
   }
-  s.last_valid_homography_time = frame.time_s;
-  s.mpd_px = h.mpd_px;
-  s.inliers = h.inliers;
-  s.filter.push(e_t);
+  s.last_valid_homography_time = a.time_s;
+  s.mpd_px = a.mpd_px;
+  s.inliers = a.inliers;
+  s.filter.push(a.task_error);
 
   const bool last = s.path_index + 1 >= static_cast<int>(s.path.size());
   if (!last) {
-    if (h.mpd_px < s.params.mpd_intermediate_px) {  // early convergence at intermediate vertices
+    if (a.mpd_px < s.params.mpd_intermediate_px) {  // early convergence at intermediate vertices
       s.current_vertex = s.path[static_cast<std::size_t>(s.path_index)];
       ++s.path_index;
       ++s.goal_generation;
@@ -376,10 +398,10 @@ void ServoSession::processFrame(const Frame& frame) {
     }
     return;
   }
-  if (h.mpd_px < s.params.mpd_final_px) {
+  if (a.mpd_px < s.params.mpd_final_px) {
     ++s.confirm_count;
-    s.confirm_sum += h.mpd_px;
-    s.confirm_sum_sq += h.mpd_px * h.mpd_px;
+    s.confirm_sum += a.mpd_px;
+    s.confirm_sum_sq += a.mpd_px * a.mpd_px;
   } else {
     s.confirm_count = 0;
     s.confirm_sum = s.confirm_sum_sq = 0.0;
@@ -393,6 +415,12 @@ void ServoSession::processFrame(const Frame& frame) {
   }
 }
 
+void ServoSession::raiseFault(Reason reason) {
+  Impl& s = *impl_;
+  std::lock_guard lock(s.mutex);
+  if (s.state != SessionState::Fault) s.enterState(SessionState::Fault, reason);
+}
+
 ControlCommand ServoSession::controlStep(const JointState& js) {
   Impl& s = *impl_;
   std::lock_guard lock(s.mutex);
@@ -403,7 +431,7 @@ ControlCommand ServoSession::controlStep(const JointState& js) {
     // Where the arm is cannot be known: hold the last position it was sent to (it is already on its way
     // there, so it stops without reversing), else the last valid measurement.
     if (s.last_command_q.size() == n) return s.hold(s.last_command_q);
-    return s.hold(s.last_valid_q.size() == n ? s.last_valid_q : Eigen::VectorXd::Zero(n));
+    return s.hold(s.last_valid_q.size() == n ? s.last_valid_q : robot::JointVector(robot::JointVector::Zero(n)));
   }
   s.last_valid_q = js.position;
   constexpr double dt_nominal = 0.005;  // s, the first step only (no measured period yet)
@@ -484,9 +512,14 @@ ControlCommand ServoSession::controlStep(const JointState& js) {
 }
 
 Feedback ServoSession::feedback() const {
+  Feedback f;
+  feedback(f);
+  return f;
+}
+
+void ServoSession::feedback(Feedback& f) const {
   const Impl& s = *impl_;
   std::lock_guard lock(s.mutex);
-  Feedback f;
   f.state = s.state;
   f.reason = s.reason;
   f.current_vertex = s.current_vertex;
@@ -501,7 +534,6 @@ Feedback ServoSession::feedback() const {
   f.lambda = s.controller.lambda();
   f.time_s = s.now;
   f.rcm_initialised = s.rcm_initialised;
-  return f;
 }
 
 std::pair<double, double> ServoSession::finalMpd() const {

@@ -8,10 +8,11 @@ add_library(pivot_sim
   scene.cpp
   optics.cpp
   texture.cpp
-  gl_context.cpp)
+  gl_context.cpp
+  sim_backend.cpp)
 add_library(pivot::sim ALIAS pivot_sim)
 target_include_directories(pivot_sim PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
 target_link_libraries(pivot_sim
-  PUBLIC pivot::robot pivot::vision Eigen3::Eigen opencv_core
+  PUBLIC pivot::runtime pivot::robot pivot::vision Eigen3::Eigen opencv_core
   PRIVATE pivot_options mujoco::mujoco urdfdom::urdfdom_model opencv_imgproc opencv_imgcodecs ${CMAKE_DL_LIBS})

@@ -142,7 +142,7 @@ struct Simulation::Impl {
       s.valid = true;
       return s;
     }
-    bool commandJointPositions(const Eigen::VectorXd& q_command) override { return impl->command(q_command); }
+    bool commandJointPositions(const Eigen::Ref<const Eigen::VectorXd>& q_command) override { return impl->command(q_command); }
     int numJoints() const override { return impl->model.nq(); }
   } robot_port{this};
   struct CameraPort final : servo::CameraSource {
@@ -352,7 +352,7 @@ struct Simulation::Impl {
   WorldState currentState() const { return {q, phantom, instruments}; }
 
   // ---------------------------------------------------------------- arm commands
-  bool command(const Eigen::VectorXd& q_command) {
+  bool command(const Eigen::Ref<const Eigen::VectorXd>& q_command) {
     const auto reject = [this] {
       ++violations.rejected;
       q_target = q;  // hold where the arm is

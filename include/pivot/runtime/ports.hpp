@@ -68,6 +68,13 @@ class CameraPort {
   virtual vision::CameraModel cameraModel() const = 0;
   /// Nominal frame rate (Hz), for watchdog defaults and pacing of recordings.
   virtual double frameRate() const = 0;
+  /// The runtime's vision worker took frame @p sequence (busy = true) or finished with it (false). A
+  /// simulator that paces its world by the vision worker waits while it is busy (so a slow machine slows
+  /// the simulated world instead of growing the image latency); a real camera ignores it.
+  virtual void visionBusy(bool busy, std::uint64_t sequence) {
+    (void)busy;
+    (void)sequence;
+  }
 };
 
 /// The time base of the loop.
@@ -83,17 +90,17 @@ class Clock {
   virtual bool simulated() const = 0;
 };
 
-/// The steady wall clock (seconds since the clock was made).
+/// The steady wall clock: seconds of std::chrono::steady_clock (every WallClock agrees, so backends
+/// without a clock of their own stamp arrivals with wallTime()).
 class WallClock final : public Clock {
  public:
-  WallClock();
   double now() const override;
   void sleepUntil(double time_s) override;
   bool simulated() const override { return false; }
-
- private:
-  std::int64_t origin_ns_;
 };
+
+/// Seconds on the steady clock (what WallClock::now() returns).
+double wallTime();
 
 /// What only a simulator knows: evaluation ground truth.
 struct WorldTruth {
@@ -131,6 +138,8 @@ class WorldPort {
   virtual cv::Mat overviewImage() = 0;
   virtual std::vector<WorldControl> controls() const = 0;
   /// Runs a scene control. @return "" when done, else why not (unknown target or action, …).
+  /// Scripted forms (a simulator's): "phantom" "move_to ROT_RAD TILT_RAD DURATION_S";
+  /// "instrument:I" "path DT YAW_RAD PITCH_RAD INSERTION_M [DT …]" (DT: seconds from now).
   virtual std::string act(const std::string& target, const std::string& action) = 0;
   virtual LimitViolationCounts limitViolations() = 0;
   virtual void resetLimitViolations() = 0;

@@ -34,7 +34,7 @@ class RobotInterface {
   virtual JointState readJointState() = 0;
   /// Commands the next joint positions (rad). Returns false when the command is refused (wrong size,
   /// non-finite, outside the limits); a refused command leaves the arm holding its position.
-  virtual bool commandJointPositions(const Eigen::VectorXd& q_command) = 0;
+  virtual bool commandJointPositions(const Eigen::Ref<const Eigen::VectorXd>& q_command) = 0;
   /// Number of joints.
   virtual int numJoints() const = 0;
 };

@@ -57,6 +57,7 @@ enum class Reason {
   InvalidRequest,         ///< malformed input (non-finite twist, empty frame, …)
   Servoing,               ///< a valid request that must wait until the servo stops (twist, capture, …)
   PreprocessingFailed,    ///< capture refused: no field-of-view circle / bad frame
+  RobotLost,              ///< no joint state from the robot for too long (link lost) → fault
 };
 /// The reason in words, for logs and the GUI.
 const char* describe(Reason reason);
@@ -91,10 +92,26 @@ struct Response {
 };
 
 /// What the control step asks of the arm.
+/// Joint vectors are inline (robot::JointVector): returning a command never allocates.
 struct ControlCommand {
-  Eigen::VectorXd q_command;   ///< next joint positions (= measured q when holding still)
-  Eigen::VectorXd qd_command;  ///< commanded joint velocity (exactly zero when holding still)
+  robot::JointVector q_command;   ///< next joint positions (= measured q when holding still)
+  robot::JointVector qd_command;  ///< commanded joint velocity (exactly zero when holding still)
   bool moving = false;
+};
+
+/// The result of the heavy, camera-rate half of processFrame (analyseFrame), applied to the session by
+/// the light half (applyAnalysis). The runtime runs the first on its vision worker and the second on the
+/// control thread, so the session's state changes only at control ticks (deterministic on simulated time).
+struct FrameAnalysis {
+  std::uint64_t sequence = 0;     ///< the frame's
+  double time_s = 0.0;            ///< the frame's capture time
+  std::uint64_t generation = 0;   ///< the goal/vertex it was computed for; stale results are dropped
+  bool relevant = false;          ///< false: not servoing when analysed (nothing to apply)
+  bool processed_ok = false;      ///< preprocessing succeeded
+  bool valid = false;             ///< a usable homography and task error
+  int inliers = 0;
+  double mpd_px = -1.0;
+  Vector6d task_error = Vector6d::Zero();  ///< e_t' of this frame (unfiltered)
 };
 
 /// Every parameter of the session, named as in the paper where it has one. Defaults are the paper's.
@@ -160,7 +177,19 @@ class ServoSession {
   bool clearFault();
 
   /// Camera-rate work: homography from the live image to the next vertex, task error, filter, convergence.
+  /// Equivalent to applyAnalysis(analyseFrame(frame)) after noteFrame(frame).
   void processFrame(const Frame& frame);
+  /// A new frame arrived (camera alive): feeds the FramesLost watchdog. Cheap; never allocates.
+  void noteFrame(std::uint64_t sequence, double time_s);
+  /// The heavy half: preprocessing, homography to the next vertex, task error. Changes no session state
+  /// (only the vision layer's own trackers). Thread-safe; may run concurrently with controlStep.
+  FrameAnalysis analyseFrame(const Frame& frame);
+  /// The light half: filter, early/final convergence, vertex switches. Drops a result computed for another
+  /// goal or vertex. Never allocates.
+  void applyAnalysis(const FrameAnalysis& analysis);
+  /// Enters fault with @p reason (e.g. Reason::RobotLost from the runtime's robot watchdog): motion stops
+  /// from the next control step. A fault already active keeps its reason.
+  void raiseFault(Reason reason);
 
   /// Control-rate work: one controller step on the latest task error (or manual twist), watchdogs.
   /// Holding still (idle, converged, aborted, fault, watchdog hold) returns q_command = measured q and
@@ -168,6 +197,8 @@ class ServoSession {
   ControlCommand controlStep(const JointState& state);
 
   Feedback feedback() const;
+  /// As feedback(), into @p out (no allocation when out.path has the capacity).
+  void feedback(Feedback& out) const;
   /// A copy of the view graph (cheap: images and descriptors are shared, reference-counted cv::Mat).
   ViewGraph graphSnapshot() const;
   /// Evaluation only: attaches simulator ground truth to a stored view (not used by the servo).
