@@ -80,7 +80,7 @@ int runLoad(const LoadOptions& options) {
   gui::LiveOptions live_options;
   live_options.graph_dir = (std::filesystem::temp_directory_path() / "pivot-gui-load").string();
   live_options.load_graph_at_start = false;
-  live_options.realtime_priority = options.realtime;
+  live_options.runtime.realtime_priority = options.realtime;
   gui::LiveSystem system(live_options);
   gui::ServerOptions server_options;
   server_options.port = 0;
@@ -158,7 +158,7 @@ int runLoad(const LoadOptions& options) {
   const json summary = {{"viewers", options.viewers},
                         {"realtime_control_thread", realtime},
                         {"seconds_per_phase", options.seconds},
-                        {"control_rate_hz", live_options.control_rate_hz},
+                        {"control_rate_hz", system.state()["control_loop"]["rate_hz"]},
                         {"worst_period_ms_without_viewers", worst_without * 1e3},
                         {"worst_period_ms_with_viewers", worst_with * 1e3},
                         {"worst_period_ratio", ratio},

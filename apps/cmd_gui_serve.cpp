@@ -39,7 +39,7 @@ int runGui(const GuiOptions& options) {
   }
 
   gui::LiveOptions live_options;
-  live_options.sim.scope = options.scope;
+  live_options.scope = options.scope;
   live_options.graph_dir = options.graph_dir;
   gui::LiveSystem system(live_options);
   gui::GuiServer server(system, server_options);

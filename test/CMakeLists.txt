@@ -34,7 +34,7 @@ function(pivot_add_test)
     ENVIRONMENT "PIVOT_MODELS_DIR=${PIVOT_MODELS_SOURCE_DIR}")
 endfunction()
 
-foreach(layer robot control vision servo sim gui apps)
+foreach(layer robot control vision servo runtime sim gui apps)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${layer}/CMakeLists.txt")
     if(layer STREQUAL "sim" AND NOT TARGET pivot::sim)
       continue()

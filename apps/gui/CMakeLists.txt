@@ -13,7 +13,7 @@ target_link_libraries(pivot_gui_http PUBLIC PkgConfig::CPP_HTTPLIB nlohmann_json
 target_compile_definitions(pivot_gui_http PRIVATE PIVOT_WEB_SOURCE_DIR="${PROJECT_SOURCE_DIR}/web")
 
 add_library(pivot_gui STATIC live_system.cpp)
-target_link_libraries(pivot_gui PUBLIC pivot_gui_http pivot::servo pivot::sim ${OpenCV_LIBS} PRIVATE pivot_options)
+target_link_libraries(pivot_gui PUBLIC pivot_gui_http pivot::runtime pivot::servo pivot::sim ${OpenCV_LIBS} PRIVATE pivot_options)
 
 target_link_libraries(pivot PRIVATE pivot_gui)
 

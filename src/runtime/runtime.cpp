@@ -92,6 +92,8 @@ struct Runtime::Impl {
   std::uint64_t tick_index = 0;
   double previous_tick_time = -1.0;
   servo::Feedback feedback;
+  servo::SessionState logged_state = servo::SessionState::Idle;
+  servo::Reason logged_reason = servo::Reason::None;
   servo::Frame frame_tmp;
   std::uint64_t last_frame_sequence = 0;
   bool have_frame = false;
@@ -119,6 +121,7 @@ struct Runtime::Impl {
 
   // ---- threads ----
   std::atomic<bool> running{false};
+  std::atomic<bool> reset_stats{false};
   std::atomic<bool> loop_stop{false};
   std::thread control;
   std::mutex loop_mutex;  // one thread runs the loop at a time
@@ -185,6 +188,7 @@ struct Runtime::Impl {
   double last_moving_time = -1.0;
   double max_work = 0.0;
   double mean_period = 0.0, max_period = 0.0;
+  std::uint64_t stat_ticks = 0, stat_periods = 0;
 
   void visionTick(double now, bool servoing) {
     if (!options.vision) return;
@@ -252,11 +256,18 @@ struct Runtime::Impl {
     const auto work_start = SteadyClock::now();
     Clock& clock = *backends.clock;
     const double now = clock.now();
+    if (reset_stats.exchange(false)) {
+      std::fill(histogram.begin(), histogram.end(), 0);
+      mean_period = max_period = max_work = work_sum = 0.0;
+      stat_ticks = stat_periods = 0;
+      previous_tick_time = -1.0;
+    }
     if (previous_tick_time >= 0) {
       const double p = now - previous_tick_time;
       const auto bin = std::min<std::size_t>(static_cast<std::size_t>(std::max(0.0, p) / kHistogramBin_s), kHistogramBins - 1);
       ++histogram[bin];
-      mean_period += (p - mean_period) / static_cast<double>(tick_index + 1);
+      ++stat_periods;
+      mean_period += (p - mean_period) / static_cast<double>(stat_periods);
       max_period = std::max(max_period, p);
     }
     previous_tick_time = now;
@@ -294,7 +305,6 @@ struct Runtime::Impl {
     }
 
     session->feedback(feedback);
-    const servo::SessionState state_before = feedback.state;
     visionTick(now, feedback.state == servo::SessionState::Servoing);
 
     // Control: one step per new joint state; a stale or lost robot holds the last command.
@@ -313,7 +323,9 @@ struct Runtime::Impl {
     if (moving) last_moving_time = now;
 
     session->feedback(feedback);
-    if (feedback.state != state_before) {
+    if (feedback.state != logged_state || feedback.reason != logged_reason) {
+      logged_state = feedback.state;
+      logged_reason = feedback.reason;
       char text[112];
       std::snprintf(text, sizeof text, "session %s (%s)", servo::toString(feedback.state), servo::toString(feedback.reason));
       event(now, text);
@@ -322,6 +334,7 @@ struct Runtime::Impl {
     max_work = std::max(max_work, work);
     work_sum += work;
     ++tick_index;
+    ++stat_ticks;
 
     {
       std::lock_guard lock(tele_mutex);
@@ -340,7 +353,8 @@ struct Runtime::Impl {
       tele.mean_period_s = mean_period;
       tele.max_period_s = max_period;
       tele.max_tick_work_s = max_work;
-      tele.mean_tick_work_s = work_sum / static_cast<double>(tick_index);
+      tele.mean_tick_work_s = work_sum / static_cast<double>(stat_ticks);
+      tele.stat_periods = stat_periods;
       tele.frames_seen = frames_seen;
       tele.frames_processed = frames_processed;
       tele.frames_dropped = frames_dropped;
@@ -543,7 +557,7 @@ void Runtime::telemetry(Telemetry& out) const {
   {
     std::lock_guard lock(s.tele_mutex);
     out = s.tele;
-    const std::uint64_t rank = static_cast<std::uint64_t>(std::ceil(0.99 * static_cast<double>(s.tele.ticks > 0 ? s.tele.ticks - 1 : 0)));
+    const std::uint64_t rank = static_cast<std::uint64_t>(std::ceil(0.99 * static_cast<double>(s.tele.stat_periods)));
     std::uint64_t seen = 0;
     for (std::size_t i = 0; i < s.histogram.size() && rank > 0; ++i) {
       seen += s.histogram[i];
@@ -563,6 +577,8 @@ bool Runtime::latestFrame(Frame& frame) const {
   frame = s.newest_frame;
   return true;
 }
+
+void Runtime::resetLoopStats() { impl_->reset_stats = true; }
 
 void Runtime::setTickObserver(TickObserver observer) {
   std::lock_guard lock(impl_->observer_mutex);

@@ -7,6 +7,8 @@ namespace pivot::test {
 
 /// Number of heap allocations since program start, over all threads.
 std::size_t allocationCount();
+/// Heap allocations made by the calling thread since it started.
+std::size_t threadAllocationCount();
 
 /// False in sanitizer builds: AddressSanitizer owns malloc, so allocations cannot be counted there; the
 /// allocation tests skip themselves (they run in the normal build).

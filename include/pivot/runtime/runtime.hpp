@@ -79,6 +79,7 @@ struct Telemetry {
   double period_s = 0.0;                   ///< the robot's period
   std::uint64_t ticks = 0;
   double mean_period_s = 0.0, max_period_s = 0.0, p99_period_s = 0.0;   ///< clock time between ticks
+  std::uint64_t stat_periods = 0;          ///< periods the statistics are over (since resetLoopStats)
   double max_tick_work_s = 0.0;            ///< wall time inside one tick (excluding the wait)
   double mean_tick_work_s = 0.0;
   bool realtime = false;                   ///< running under SCHED_FIFO
@@ -147,6 +148,8 @@ class Runtime {
   bool latestFrame(Frame& frame) const;
 
   void setTickObserver(TickObserver observer);
+  /// Restarts the loop's period and work statistics (applied at the next tick).
+  void resetLoopStats();
 
   /// The tick itself, for benchmarks and allocation tests: one pass of the control loop at the clock's
   /// current time, without waiting. Call only when no control thread runs (simulated clock).
