@@ -1,10 +1,12 @@
-// Fault injection in closed loop (simulator + servo session): black frames, a frozen frame, homography
-// failures, a NaN joint state and a cancel, each mid-servo. After each the commanded velocity is exactly
-// zero within one control period of the moment the design says, the arm stops, and the session ends in
-// the designed state with the designed reason. Seed: sim noise seed 3.
+// Fault injection in closed loop, on the runtime with the simulator behind it: black frames, a frozen
+// frame, homography failures, a NaN joint state, a cancel, and the robot's joint state ceasing to arrive,
+// each mid-servo. The faults are injected by wrapping the simulator's ports, as a broken cable or camera
+// would present them. After each the commanded velocity is exactly zero within one control period of the
+// moment the design says, the arm stops, and the session ends in the designed state with the designed
+// reason. Seed: sim noise seed 3.
 #include <pivot/robot/endoscope.hpp>
-#include <pivot/servo/session.hpp>
-#include <pivot/sim/simulation.hpp>
+#include <pivot/runtime/runtime.hpp>
+#include <pivot/sim/backend.hpp>
 
 #include <gtest/gtest.h>
 
@@ -18,151 +20,238 @@ using servo::Reason;
 using servo::SessionState;
 constexpr double kPeriod = 0.005;
 
-
 sim::Options simOptions() {
   sim::Options o;
   o.noise_seed = 3;
   return o;
 }
 
-struct ClosedLoop : ::testing::Test {
-  sim::Simulation sim{simOptions()};
-  robot::RobotModel model = robot::loadEndoscopeRobot(robot::defaultUrdfPath(), robot::tiltEndoscope());
-  servo::ServoSession session{model, robot::tiltEndoscope(), sim::toVisionCameraModel(sim.endoscopeCameraModel())};
-  std::uint64_t last_sequence = 0;
-  servo::ControlCommand last;
-  // Injection points: replace the frame or the joint state before the session sees them.
-  std::function<void(servo::Frame&)> corrupt_frame;
-  std::function<void(servo::JointState&)> corrupt_state;
+// The simulator's camera with an injection point.
+class CorruptibleCamera final : public runtime::CameraPort {
+ public:
+  explicit CorruptibleCamera(std::shared_ptr<runtime::CameraPort> inner) : inner_(std::move(inner)) {}
+  std::string name() const override { return inner_->name(); }
+  bool latestFrame(runtime::Frame& f) override {
+    if (!inner_->latestFrame(f)) return false;
+    if (corrupt) corrupt(f);
+    return true;
+  }
+  vision::CameraModel cameraModel() const override { return inner_->cameraModel(); }
+  double frameRate() const override { return inner_->frameRate(); }
+  std::function<void(runtime::Frame&)> corrupt;
 
-  void tick(bool vision = true) {
-    sim.advanceTo(sim.time() + kPeriod);
-    servo::JointState js = sim.robot().readJointState();
-    if (corrupt_state) corrupt_state(js);
-    if (vision) {
-      servo::Frame frame;
-      if (sim.endoscopeCamera().latestFrame(frame) && frame.sequence != last_sequence) {
-        last_sequence = frame.sequence;
-        if (corrupt_frame) corrupt_frame(frame);
-        session.processFrame(frame);
-      }
+ private:
+  std::shared_ptr<runtime::CameraPort> inner_;
+};
+
+// The simulator's arm with an injection point on its joint state.
+class CorruptibleRobot final : public runtime::RobotPort {
+ public:
+  explicit CorruptibleRobot(std::shared_ptr<runtime::RobotPort> inner) : inner_(std::move(inner)) {}
+  std::string name() const override { return inner_->name(); }
+  int dof() const override { return inner_->dof(); }
+  const std::vector<std::string>& jointNames() const override { return inner_->jointNames(); }
+  const runtime::JointLimits& limits() const override { return inner_->limits(); }
+  double period() const override { return inner_->period(); }
+  bool latestJointState(runtime::JointState& s) override {
+    if (silent) {  // the link is down: nothing new arrives
+      s = last_;
+      return last_.valid;
     }
-    last = session.controlStep(js);
-    sim.robot().commandJointPositions(last.q_command);
+    if (!inner_->latestJointState(s)) return false;
+    if (corrupt) corrupt(s);
+    last_ = s;
+    return true;
+  }
+  bool commandJointPositions(const runtime::JointVector& q) override {
+    last_command = q;
+    return inner_->commandJointPositions(q);
+  }
+  std::function<void(runtime::JointState&)> corrupt;
+  bool silent = false;
+  runtime::JointVector last_command;
+
+ private:
+  std::shared_ptr<runtime::RobotPort> inner_;
+  runtime::JointState last_;
+};
+
+struct ClosedLoop : ::testing::Test {
+  robot::RobotModel model = robot::loadEndoscopeRobot(robot::defaultUrdfPath(), robot::tiltEndoscope());
+  runtime::Backends sim_ports = sim::makeBackends({.sim = simOptions()});
+  std::shared_ptr<CorruptibleCamera> camera = std::make_shared<CorruptibleCamera>(sim_ports.camera);
+  std::shared_ptr<CorruptibleRobot> robot = std::make_shared<CorruptibleRobot>(sim_ports.robot);
+  std::unique_ptr<runtime::Runtime> rt;
+  runtime::Telemetry last;
+
+  void tick() {
+    rt->runFor(kPeriod);
+    rt->telemetry(last);
   }
   void drive(const servo::Vector6d& twist, double seconds) {
     for (double t = 0; t < seconds; t += kPeriod) {
-      session.setManualTwist(twist, sim.time());
-      tick(false);
+      rt->twist(twist);
+      tick();
     }
-    session.setManualTwist(servo::Vector6d::Zero(), sim.time());
-    for (int k = 0; k < 20; ++k) tick(false);
+    rt->twist(servo::Vector6d::Zero());
+    for (int k = 0; k < 20; ++k) tick();
   }
+  runtime::WorldTruth truth() { return sim_ports.world->truth(); }
 
   // Insert, store a view, look away, start servoing back, and servo for 0.3 s.
   void SetUp() override {
-    tick(false);
-    ASSERT_TRUE(session.initialiseRcm(sim.robot().readJointState()));
+    runtime::RuntimeOptions options;
+    options.vision_latency_s = 0.0;  // every frame's result at the next tick
+    rt = std::make_unique<runtime::Runtime>(model, robot::tiltEndoscope(),
+                                            runtime::Backends{robot, camera, sim_ports.clock, sim_ports.world},
+                                            servo::SessionParams{}, options);
+    rt->start();
+    tick();
+    ASSERT_TRUE(rt->initialiseRcm());
     servo::Vector6d in = servo::Vector6d::Zero();
     in[2] = 0.02;
     drive(in, 3.5);
-    for (int k = 0; k < 14; ++k) tick(false);
-    servo::Frame frame;
-    ASSERT_TRUE(sim.endoscopeCamera().latestFrame(frame));
-    const servo::Response captured = session.capture(frame, sim.robot().readJointState());
+    for (int k = 0; k < 14; ++k) tick();
+    const servo::Response captured = rt->capture();
     ASSERT_TRUE(captured) << servo::describe(captured.reason);
     servo::Vector6d away = servo::Vector6d::Zero();
     away[4] = 0.1;  // ω_y: 11.5° in 2 s
     drive(away, 2.0);
-    ASSERT_TRUE(session.execute(0));
+    ASSERT_TRUE(rt->execute(0));
     for (int k = 0; k < 60; ++k) tick();  // 0.3 s into a servo that takes about 1.5 s
-    ASSERT_EQ(session.feedback().state, SessionState::Servoing);
+    ASSERT_EQ(last.session.state, SessionState::Servoing);
     ASSERT_TRUE(last.moving) << "the servo should be moving before the fault";
   }
 
   // Runs until the session leaves servoing (or @p max_s); returns the time it took.
   double runUntilStopped(double max_s) {
-    const double t0 = sim.time();
-    while (session.feedback().state == SessionState::Servoing && sim.time() - t0 < max_s) tick();
-    return sim.time() - t0;
+    const double t0 = rt->clock().now();
+    while (last.session.state == SessionState::Servoing && rt->clock().now() - t0 < max_s) tick();
+    return rt->clock().now() - t0;
   }
 
   // Zero commanded velocity, and the arm at rest once its tracking lag (τ = 5 ms) has decayed.
   void expectArmStill() {
     EXPECT_FALSE(last.moving);
-    EXPECT_TRUE(last.qd_command.isZero(0.0));
+    EXPECT_EQ(last.qd_command_norm, 0.0);
     for (int k = 0; k < 8; ++k) tick();
-    const Eigen::VectorXd q0 = sim.groundTruth().q;
+    const Eigen::VectorXd q0 = truth().q;
     for (int k = 0; k < 10; ++k) tick();
-    EXPECT_LT((sim.groundTruth().q - q0).cwiseAbs().maxCoeff(), 1e-6) << "the arm kept moving";
-    EXPECT_EQ(sim.limitViolations().position + sim.limitViolations().velocity, 0);
+    EXPECT_LT((truth().q - q0).cwiseAbs().maxCoeff(), 1e-6) << "the arm kept moving";
+    const runtime::LimitViolationCounts v = sim_ports.world->limitViolations();
+    EXPECT_EQ(v.position + v.velocity, 0);
   }
 
   // Ticks until @p seconds after the fault; expects zero velocity from one control period after @p hold_s.
   void expectHoldAfter(double hold_s, double seconds) {
-    const double t0 = sim.time();
-    while (sim.time() - t0 < seconds) {
+    const double t0 = rt->clock().now();
+    while (rt->clock().now() - t0 < seconds) {
       tick();
-      if (sim.time() - t0 > hold_s + 2 * kPeriod + 1.0 / 30.0) {
-        ASSERT_FALSE(last.moving) << "still moving " << sim.time() - t0 << " s after the fault";
-        ASSERT_TRUE(last.qd_command.isZero(0.0));
+      if (rt->clock().now() - t0 > hold_s + 2 * kPeriod + 1.0 / 30.0) {
+        ASSERT_FALSE(last.moving) << "still moving " << rt->clock().now() - t0 << " s after the fault";
+        ASSERT_EQ(last.qd_command_norm, 0.0);
       }
     }
   }
 };
 
 TEST_F(ClosedLoop, BlackFramesHoldThenAbortAsHomographyLost) {
-  corrupt_frame = [](servo::Frame& f) { f.image.setTo(cv::Scalar::all(0)); };
-  expectHoldAfter(session.params().hold_after_s, 1.0);
-  EXPECT_EQ(session.feedback().state, SessionState::Servoing);  // holding, not yet aborted
+  camera->corrupt = [](runtime::Frame& f) {
+    f.image = f.image.clone();
+    f.image.setTo(cv::Scalar::all(0));
+  };
+  expectHoldAfter(rt->session().params().hold_after_s, 1.0);
+  EXPECT_EQ(last.session.state, SessionState::Servoing);  // holding, not yet aborted
   runUntilStopped(5.0);
-  EXPECT_EQ(session.feedback().state, SessionState::Aborted);
-  EXPECT_EQ(session.feedback().reason, Reason::HomographyLost);
+  EXPECT_EQ(last.session.state, SessionState::Aborted);
+  EXPECT_EQ(last.session.reason, Reason::HomographyLost);
   expectArmStill();
 }
 
 TEST_F(ClosedLoop, FrozenFrameHoldsThenAbortsAsFramesLost) {
-  servo::Frame frozen;
-  ASSERT_TRUE(sim.endoscopeCamera().latestFrame(frozen));
-  corrupt_frame = [frozen](servo::Frame& f) { f = frozen; };  // the same frame, sequence included
-  expectHoldAfter(session.params().hold_after_s, 1.0);
+  runtime::Frame frozen;
+  ASSERT_TRUE(camera->latestFrame(frozen));
+  camera->corrupt = [frozen](runtime::Frame& f) { f = frozen; };  // the same frame, sequence included
+  expectHoldAfter(rt->session().params().hold_after_s, 1.0);
   runUntilStopped(5.0);
-  EXPECT_EQ(session.feedback().state, SessionState::Aborted);
-  EXPECT_EQ(session.feedback().reason, Reason::FramesLost);
+  EXPECT_EQ(last.session.state, SessionState::Aborted);
+  EXPECT_EQ(last.session.reason, Reason::FramesLost);
   expectArmStill();
 }
 
 TEST_F(ClosedLoop, HomographyFailuresHoldThenAbort) {
   // Frames keep coming, but show something unrelated to the stored view: features, no valid homography.
   cv::RNG rng(5);
-  corrupt_frame = [&rng](servo::Frame& f) {
+  camera->corrupt = [&rng](runtime::Frame& f) {
     cv::Mat noise(f.image.size(), f.image.type());
     rng.fill(noise, cv::RNG::UNIFORM, 0, 255);
-    noise.copyTo(f.image, f.image > 0);  // keep the dark border: the field of view is still found
+    cv::Mat out = f.image.clone();
+    noise.copyTo(out, f.image > 0);  // keep the dark border: the field of view is still found
+    f.image = out;
   };
-  expectHoldAfter(session.params().hold_after_s, 1.0);
+  expectHoldAfter(rt->session().params().hold_after_s, 1.0);
   runUntilStopped(5.0);
-  EXPECT_EQ(session.feedback().state, SessionState::Aborted);
-  EXPECT_EQ(session.feedback().reason, Reason::HomographyLost);
+  EXPECT_EQ(last.session.state, SessionState::Aborted);
+  EXPECT_EQ(last.session.reason, Reason::HomographyLost);
   expectArmStill();
 }
 
 TEST_F(ClosedLoop, NanJointStateFaultsAtOnce) {
-  corrupt_state = [](servo::JointState& js) { js.position[3] = std::numeric_limits<double>::quiet_NaN(); };
+  robot->corrupt = [](runtime::JointState& js) { js.position[3] = std::numeric_limits<double>::quiet_NaN(); };
   tick();
-  EXPECT_EQ(session.feedback().state, SessionState::Fault);
-  EXPECT_EQ(session.feedback().reason, Reason::InvalidJointState);
+  EXPECT_EQ(last.session.state, SessionState::Fault);
+  EXPECT_EQ(last.session.reason, Reason::InvalidJointState);
   EXPECT_TRUE(last.q_command.allFinite());
+  EXPECT_TRUE(robot->last_command.allFinite());
+  robot->corrupt = nullptr;
   expectArmStill();
-  EXPECT_EQ(session.execute(0).reason, Reason::FaultActive);
+  EXPECT_EQ(rt->execute(0).reason, Reason::FaultActive);
 }
 
 TEST_F(ClosedLoop, CancelStopsWithinOneControlPeriod) {
-  session.cancel();
+  rt->stop();
   tick();
-  EXPECT_EQ(session.feedback().state, SessionState::Aborted);
-  EXPECT_EQ(session.feedback().reason, Reason::Cancelled);
+  EXPECT_EQ(last.session.state, SessionState::Aborted);
+  EXPECT_EQ(last.session.reason, Reason::Cancelled);
   expectArmStill();
+}
+
+TEST_F(ClosedLoop, LostJointStateHoldsAfterThreePeriodsThenFaultsRobotLost) {
+  const runtime::JointVector command_before = robot->last_command;
+  robot->silent = true;  // the cable is pulled mid-servo
+  const double t0 = rt->clock().now();
+  double hold_at = -1.0, lost_at = -1.0;
+  runtime::JointVector held;
+  while (rt->clock().now() - t0 < 0.6) {
+    tick();
+    const double t = rt->clock().now() - t0;
+    if (hold_at < 0 && last.robot_link == runtime::RobotLink::Hold) {
+      hold_at = t;
+      held = robot->last_command;
+    }
+    if (lost_at < 0 && last.robot_link == runtime::RobotLink::Lost) lost_at = t;
+    if (hold_at >= 0) {  // zero commanded motion: the same set-point every period
+      ASSERT_FALSE(last.moving);
+      ASSERT_EQ((robot->last_command - held).cwiseAbs().maxCoeff(), 0.0) << "the held command changed at " << t << " s";
+    }
+  }
+  EXPECT_GT(hold_at, 3 * kPeriod - 1e-9);
+  EXPECT_LE(hold_at, 4 * kPeriod + 1e-9);
+  EXPECT_NEAR(lost_at, 0.5, kPeriod + 1e-9);
+  EXPECT_EQ(last.session.state, SessionState::Fault);
+  EXPECT_EQ(last.session.reason, Reason::RobotLost);
+  // The arm comes to rest at the held set-point.
+  const Eigen::VectorXd q_true = truth().q;
+  EXPECT_LT((q_true - held).cwiseAbs().maxCoeff(), 1e-6);
+  (void)command_before;
+  // The link returns: no motion until the operator clears the fault.
+  robot->silent = false;
+  for (int k = 0; k < 40; ++k) {
+    tick();
+    ASSERT_FALSE(last.moving);
+  }
+  EXPECT_EQ(last.session.state, SessionState::Fault);
+  EXPECT_TRUE(rt->clearFault());
 }
 
 }  // namespace
