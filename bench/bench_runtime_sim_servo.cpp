@@ -1,0 +1,164 @@
+// The runtime's loop (issue: one servo runtime): 
+//  BM_RuntimeControlTick   the control thread's work per tick, excluding the wait for the next period —
+//                          joint state in, robot watchdog, session step (RCM PID on the filtered task error),
+//                          command out, telemetry, recorder — on test doubles of the ports (no simulator).
+//  BM_ClosedLoopServo      a whole simulated servo on the runtime — 1 kHz physics, 200 Hz control, 30 Hz
+//                          endoscope frames rendered with optics, vision worker, controller — with SIFT and
+//                          ORB: real-time factor and per-frame vision work. Second argument: simulated image
+//                          latency in ms (0 = every frame processed; 100 = `pivot scenario`'s default, where
+//                          the worker drops the frames that arrive while it is busy).
+#include <pivot/robot/endoscope.hpp>
+#include <pivot/runtime/runtime.hpp>
+#include <pivot/sim/backend.hpp>
+
+#include "../test/runtime/fake_ports.hpp"
+#include "../test/servo/synthetic_frames.hpp"
+
+#include <benchmark/benchmark.h>
+#include <opencv2/core/utility.hpp>
+
+#include <chrono>
+#include <memory>
+#include <stdexcept>
+
+namespace {
+using namespace pivot;
+
+std::string modelsDir() {
+  const char* env = std::getenv("PIVOT_MODELS_DIR");
+  return env ? env : PIVOT_BENCH_MODELS_DIR;
+}
+
+// ---------------------------------------------------------------------------------------------------------
+void BM_RuntimeControlTick(benchmark::State& state) {
+  const robot::RobotModel model =
+      robot::loadEndoscopeRobot(modelsDir() + "/lbr_med7_r800_storz.urdf", robot::tiltEndoscope());
+  auto clock = std::make_shared<test::FakeClock>();
+  auto robot = std::make_shared<test::FakeRobot>(model, clock, /*still=*/true);
+  const vision::CameraModel camera_model = vision::makeCameraModel(
+      (Eigen::Matrix3d() << 400, 0, 240, 0, 400, 240, 0, 0, 1).finished(), vision::Vector5d::Zero(), {480, 480});
+  const cv::Mat tex = test::texture(900, 11);
+  auto camera = std::make_shared<test::FakeCamera>(test::endoscopeFrame(tex, 480, 0, 0), camera_model, clock);
+  servo::SessionParams params;
+  params.hold_after_s = params.abort_after_s = 1e9;  // keep stepping on the last task error
+  runtime::RuntimeOptions options;
+  options.vision = false;  // the tick alone: the vision worker's work is BM_ClosedLoopServo's
+  runtime::Runtime rt(model, robot::tiltEndoscope(), runtime::Backends{robot, camera, clock, nullptr}, params, options);
+  rt.start();
+  rt.runFor(0.02);
+  if (!rt.initialiseRcm() || !rt.capture()) {
+    state.SkipWithError("set-up refused");
+    return;
+  }
+  rt.execute(0);
+  runtime::Frame frame;
+  camera->setImage(test::endoscopeFrame(tex, 480, 12, 0));
+  camera->latestFrame(frame);
+  rt.session().processFrame(frame);  // one task error in the filter: the controller steps on it every tick
+  double t = clock->now();
+  for (auto _ : state) {
+    t += 0.005;
+    clock->sleepUntil(t);
+    rt.tickNow();
+  }
+  const runtime::Telemetry tele = rt.telemetry();
+  if (tele.session.state != servo::SessionState::Servoing || !tele.moving) state.SkipWithError("not servoing");
+  state.counters["dof"] = model.nq();
+  state.SetLabel("servoing, " + std::to_string(model.nq()) + " DOF");
+}
+BENCHMARK(BM_RuntimeControlTick)->Unit(benchmark::kMicrosecond);
+
+// ---------------------------------------------------------------------------------------------------------
+// A scene with one stored view (7 cm inserted) and the scope turned away from it by 8°.
+struct Loop {
+  Loop(vision::Detector detector, double latency_s) {
+    servo::SessionParams params;
+    params.homography.detector = detector;
+    runtime::RuntimeOptions options;
+    options.vision_latency_s = latency_s;
+    sim::BackendOptions sim_options;
+    ports = sim::makeBackends(sim_options);
+    world = dynamic_cast<runtime::WorldPort*>(ports.world.get());
+    rt = std::make_unique<runtime::Runtime>(model, robot::tiltEndoscope(), ports, params, options);
+    rt->start();
+    rt->runFor(0.01);
+    if (!rt->initialiseRcm()) throw std::runtime_error("RCM initialisation refused");
+    // Insert 7 cm and store the view, then turn away.
+    drive(2, 0.02, 3.5);
+    rt->runFor(0.2);
+    const servo::Response r = rt->capture();
+    if (!r) throw std::runtime_error(std::string("capture refused: ") + servo::describe(r.reason));
+    drive(4, 0.07, 2.0);
+    rt->runFor(0.2);
+  }
+  void drive(int axis, double speed, double seconds) {
+    servo::Vector6d twist = servo::Vector6d::Zero();
+    twist[axis] = speed;
+    const double end = rt->clock().now() + seconds;
+    while (rt->clock().now() < end) {
+      rt->twist(twist);
+      rt->runFor(0.05);
+    }
+    rt->twist(servo::Vector6d::Zero());
+  }
+  robot::RobotModel model = robot::loadEndoscopeRobot(robot::defaultUrdfPath(), robot::tiltEndoscope());
+  runtime::Backends ports;
+  runtime::WorldPort* world = nullptr;
+  std::unique_ptr<runtime::Runtime> rt;
+};
+
+void BM_ClosedLoopServo(benchmark::State& state) {
+  cv::setNumThreads(1);
+  const auto detector = static_cast<vision::Detector>(state.range(0));
+  const double latency_s = 1e-3 * static_cast<double>(state.range(1));
+  double simulated = 0, wall = 0, vision_work = 0;
+  std::uint64_t frames = 0;
+  int converged = 0;
+  for (auto _ : state) {
+    state.PauseTiming();
+    Loop loop(detector, latency_s);
+    if (!loop.rt->execute(0)) {
+      state.SkipWithError("execute refused");
+      return;
+    }
+    const std::uint64_t frames0 = loop.rt->telemetry().frames_processed;
+    double work = 0;
+    std::uint64_t seen = frames0;
+    loop.rt->setTickObserver([&](const runtime::Telemetry& t) {
+      if (t.frames_processed != seen) {
+        seen = t.frames_processed;
+        work += t.vision_work_s;
+      }
+    });
+    state.ResumeTiming();
+    const auto t0 = std::chrono::steady_clock::now();
+    const double s0 = loop.rt->clock().now();
+    loop.rt->runWhile([](const runtime::Telemetry& t) { return t.session.state == servo::SessionState::Servoing; }, 20.0);
+    wall += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    simulated += loop.rt->clock().now() - s0;
+    const runtime::Telemetry t = loop.rt->telemetry();
+    frames += t.frames_processed - frames0;
+    vision_work += work;
+    converged += t.session.state == servo::SessionState::Converged;
+    state.PauseTiming();
+    loop.rt->setTickObserver(nullptr);
+    loop.rt->shutdown();
+    state.ResumeTiming();
+  }
+  state.counters["real_time_factor"] = simulated / wall;
+  state.counters["frame_work_ms"] = 1e3 * vision_work / static_cast<double>(std::max<std::uint64_t>(1, frames));
+  state.counters["servo_sim_s"] = simulated / static_cast<double>(state.iterations());
+  state.counters["converged"] = static_cast<double>(converged) / static_cast<double>(state.iterations());
+  state.SetLabel(std::string(vision::toString(detector)) + ", image latency " + std::to_string(state.range(1)) + " ms");
+}
+BENCHMARK(BM_ClosedLoopServo)
+    ->Args({static_cast<int>(vision::Detector::Sift), 0})
+    ->Args({static_cast<int>(vision::Detector::Orb), 0})
+    ->Args({static_cast<int>(vision::Detector::Sift), 100})  // `pivot scenario`'s default
+    ->Args({static_cast<int>(vision::Detector::Orb), 100})
+    ->Unit(benchmark::kMillisecond)
+    ->Iterations(2);
+
+}  // namespace
+
+BENCHMARK_MAIN();
