@@ -35,6 +35,7 @@ find_package(spdlog REQUIRED)
 find_package(Threads REQUIRED)
 
 set(PIVOT_MODELS_SOURCE_DIR "${PROJECT_SOURCE_DIR}/models")
+include(GNUInstallDirs)
 
 # Layers, top to bottom (ARCHITECTURE.md): each uses only the layers before it.
 foreach(layer robot control vision servo runtime)
@@ -59,5 +60,36 @@ if(PIVOT_BUILD_EXAMPLES)
   add_subdirectory(examples)
 endif()
 
-include(GNUInstallDirs)
-install(DIRECTORY models/ DESTINATION ${CMAKE_INSTALL_DATADIR}/pivot/models)
+# ---- install: headers, the layer libraries and pivotConfig.cmake (find_package(pivot)), the models ----
+include(CMakePackageConfigHelpers)
+set(PIVOT_INSTALL_MODELS_DIR ${CMAKE_INSTALL_DATADIR}/pivot/models)
+set(PIVOT_INSTALL_CMAKE_DIR ${CMAKE_INSTALL_LIBDIR}/cmake/pivot)
+install(DIRECTORY include/pivot DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(DIRECTORY models/ DESTINATION ${PIVOT_INSTALL_MODELS_DIR})
+set_target_properties(pivot_options PROPERTIES EXPORT_NAME options)
+set(pivot_exported pivot_options)
+foreach(layer robot control vision servo runtime sim dds video)
+  if(TARGET pivot_${layer})
+    set_target_properties(pivot_${layer} PROPERTIES EXPORT_NAME ${layer})
+    list(APPEND pivot_exported pivot_${layer})
+  endif()
+endforeach()
+install(TARGETS ${pivot_exported} EXPORT pivotTargets
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+install(EXPORT pivotTargets NAMESPACE pivot:: DESTINATION ${PIVOT_INSTALL_CMAKE_DIR})
+set(PIVOT_OPENCV_COMPONENTS "core imgproc imgcodecs calib3d features2d flann videoio")
+set(PIVOT_BOOST_COMPONENTS "graph")
+if(TARGET pivot_sim)
+  set(PIVOT_CONFIG_HAS_SIM TRUE)
+else()
+  set(PIVOT_CONFIG_HAS_SIM FALSE)
+endif()
+if(NOT DEFINED PIVOT_CONFIG_EXTRA_DEPENDENCIES)
+  set(PIVOT_CONFIG_EXTRA_DEPENDENCIES "")
+endif()
+configure_package_config_file(cmake/pivotConfig.cmake.in ${PROJECT_BINARY_DIR}/pivotConfig.cmake
+  INSTALL_DESTINATION ${PIVOT_INSTALL_CMAKE_DIR} PATH_VARS PIVOT_INSTALL_MODELS_DIR)
+write_basic_package_version_file(${PROJECT_BINARY_DIR}/pivotConfigVersion.cmake COMPATIBILITY SameMinorVersion)
+install(FILES ${PROJECT_BINARY_DIR}/pivotConfig.cmake ${PROJECT_BINARY_DIR}/pivotConfigVersion.cmake
+  DESTINATION ${PIVOT_INSTALL_CMAKE_DIR})

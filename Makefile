@@ -6,7 +6,7 @@ JOBS ?= $(shell nproc)
 CMAKE_FLAGS ?=
 DEMO_OUT ?= results
 
-.PHONY: demo test setup build sanitize clean
+.PHONY: demo test setup build sanitize clean examples-installed
 
 # The main job: the paper's five clinical scenarios in the simulator; prints the summary table
 # (also written to $(DEMO_OUT)/summary.md, with metrics, time series and figures per scenario).
@@ -15,6 +15,17 @@ demo: build
 
 test: build
 	ctest --test-dir $(BUILD) --output-on-failure -j $(JOBS)
+	$(MAKE) examples-installed
+
+# pivot as a library: install to a temporary prefix, build examples/ out of tree against it with
+# find_package(pivot), run the first one on the installed models.
+INSTALL_CHECK = $(CURDIR)/$(BUILD)/install-check
+examples-installed: build
+	rm -rf $(INSTALL_CHECK)
+	cmake --install $(BUILD) --prefix $(INSTALL_CHECK)/prefix > /dev/null
+	cmake -S examples -B $(INSTALL_CHECK)/examples -G Ninja -DCMAKE_BUILD_TYPE=Release -DCMAKE_PREFIX_PATH=$(INSTALL_CHECK)/prefix
+	cmake --build $(INSTALL_CHECK)/examples -j $(JOBS)
+	PIVOT_MODELS_DIR=$(INSTALL_CHECK)/prefix/share/pivot/models $(INSTALL_CHECK)/examples/example_01_forward_kinematics
 
 # Unit tests once more under AddressSanitizer + UndefinedBehaviorSanitizer (CI runs this after `make test`).
 sanitize: setup

@@ -1,4 +1,15 @@
-# Every NN_*.cpp is one example; those needing a layer that is not built are skipped.
+# Every NN_*.cpp is one example; those needing a layer that is not built are skipped. Built inside pivot's
+# build (PIVOT_BUILD_EXAMPLES) or on their own against an installed pivot:
+#   cmake -S examples -B build-examples -DCMAKE_PREFIX_PATH=<pivot's install prefix>
+if(CMAKE_SOURCE_DIR STREQUAL CMAKE_CURRENT_SOURCE_DIR)
+  cmake_minimum_required(VERSION 3.20)
+  project(pivot_examples LANGUAGES CXX)
+  set(CMAKE_CXX_STANDARD 20)
+  set(CMAKE_CXX_STANDARD_REQUIRED ON)
+  find_package(pivot 0.1 REQUIRED)
+  add_library(pivot_options INTERFACE)
+  target_compile_options(pivot_options INTERFACE -Wall -Wextra -Wpedantic)
+endif()
 file(GLOB example_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/[0-9][0-9]_*.cpp")
 foreach(source ${example_sources})
   get_filename_component(name ${source} NAME_WE)

@@ -4,8 +4,11 @@ add_library(pivot_robot
   endoscope.cpp)
 add_library(pivot::robot ALIAS pivot_robot)
 target_include_directories(pivot_robot PUBLIC
-  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
+  $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>)
 target_link_libraries(pivot_robot
   PUBLIC Eigen3::Eigen orocos-kdl
   PRIVATE pivot_options urdfdom::urdfdom_model)
-target_compile_definitions(pivot_robot PRIVATE PIVOT_SOURCE_MODELS_DIR="${PIVOT_MODELS_SOURCE_DIR}")
+# Where robot::modelsDirectory() looks after PIVOT_MODELS_DIR and the executable's ../share/pivot/models:
+# the configured install location, then (a developer's build tree) the source tree.
+target_compile_definitions(pivot_robot PRIVATE PIVOT_SOURCE_MODELS_DIR="${PIVOT_MODELS_SOURCE_DIR}"
+  PIVOT_INSTALL_MODELS_DIR="${CMAKE_INSTALL_FULL_DATADIR}/pivot/models")

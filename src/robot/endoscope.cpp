@@ -7,6 +7,9 @@
 #ifndef PIVOT_SOURCE_MODELS_DIR
 #define PIVOT_SOURCE_MODELS_DIR ""
 #endif
+#ifndef PIVOT_INSTALL_MODELS_DIR
+#define PIVOT_INSTALL_MODELS_DIR ""
+#endif
 
 namespace pivot::robot {
 namespace fs = std::filesystem;
@@ -39,6 +42,7 @@ std::string modelsDirectory() {
     const fs::path installed = exe.parent_path().parent_path() / "share" / "pivot" / "models";
     if (fs::is_directory(installed, ec)) return installed.string();
   }
+  if (fs::is_directory(PIVOT_INSTALL_MODELS_DIR, ec)) return PIVOT_INSTALL_MODELS_DIR;
   return PIVOT_SOURCE_MODELS_DIR;
 }
 

@@ -28,8 +28,9 @@ EndoscopeLinks endoscopeByName(const std::string& name);
 /// (reference-implementation.md section 1.13): the tilt scope's tip sits at the trocar here.
 Eigen::VectorXd authorsStartConfiguration();
 
-/// The folder holding pivot's models: $PIVOT_MODELS_DIR if set, else the installed share/pivot/models
-/// next to the executable, else the source tree's models/ (for builds run in place).
+/// The folder holding pivot's models: $PIVOT_MODELS_DIR if set, else share/pivot/models next to the
+/// executable (a relocated installation), else the configured installation's share/pivot/models, else the
+/// source tree's models/ (a developer's build run in place).
 std::string modelsDirectory();
 /// modelsDirectory() + "/lbr_med7_r800_storz.urdf": the one robot description.
 std::string defaultUrdfPath();
