@@ -27,7 +27,7 @@ int runFk(const FkOptions& options) {
 
   Eigen::VectorXd q;
   if (options.q_text == "start") {
-    q = robot::authorsStartConfiguration();
+    q = robot::startConfiguration(model, scope);  // the authors' q0 on the LBR, derived for any other arm
   } else {
     const std::vector<double> values = parseDoubleList(options.q_text, "--q");
     q = Eigen::Map<const Eigen::VectorXd>(values.data(), static_cast<Eigen::Index>(values.size()));

@@ -75,7 +75,9 @@ int runHomography(const HomographyOptions& options) {
   if (K && r.ok()) {
 #ifdef PIVOT_HAVE_CONTROL
     control::Vector6d e_t;
-    const control::TaskStatus task = control::homographyTaskError(r.G, *K, e_t);
+    // One --camera/--K for both images: right when both were processed with the same crop (see
+    // control/homography_task.hpp for the two-intrinsics convention).
+    const control::TaskStatus task = control::homographyTaskError(r.G, *K, *K, e_t);
     if (task == control::TaskStatus::Ok) {
       out["e_v"] = {e_t[0], e_t[1], e_t[2]};
       out["e_w"] = {e_t[3], e_t[4], e_t[5]};

@@ -19,3 +19,8 @@ foreach(source ${bench_sources})
   target_compile_definitions(${name} PRIVATE PIVOT_BENCH_DATA_DEFAULT="${PROJECT_SOURCE_DIR}/../shared/data"
     PIVOT_BENCH_MODELS_DIR="${PIVOT_MODELS_SOURCE_DIR}")
 endforeach()
+# The KDL baseline of bench_robot reaches the chain through the robot layer's private header.
+if(TARGET bench_robot)
+  target_link_libraries(bench_robot PRIVATE orocos-kdl)
+  target_include_directories(bench_robot PRIVATE ${PROJECT_SOURCE_DIR}/src/robot)
+endif()

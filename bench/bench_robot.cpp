@@ -3,6 +3,8 @@
 #include <pivot/robot/endoscope.hpp>
 #include <pivot/robot/kinematics.hpp>
 
+#include "kdl_chain.hpp"  // private to the robot layer: the KDL chain behind the model
+
 #include <kdl/chainfksolverpos_recursive.hpp>
 #include <kdl/chainjnttojacsolver.hpp>
 
@@ -36,8 +38,8 @@ void BM_KdlSolversBaseline(benchmark::State& state) {
   const RobotModel model = loadEndoscopeRobot(defaultUrdfPath(), tiltEndoscope());
   const LinkId camera = model.linkId(tiltEndoscope().link_optical);
   const LinkId x_i = model.linkId(tiltEndoscope().link_i);
-  KDL::ChainFkSolverPos_recursive fk(model.chain());
-  KDL::ChainJntToJacSolver jac(model.chain());
+  KDL::ChainFkSolverPos_recursive fk(kdlChain(model));
+  KDL::ChainJntToJacSolver jac(kdlChain(model));
   KDL::JntArray q(7);
   q.data = authorsStartConfiguration();
   KDL::Frame f_i, f_ip1;

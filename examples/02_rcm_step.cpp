@@ -9,7 +9,7 @@ int main() {
   using namespace pivot;
   const robot::RobotModel model = robot::loadEndoscopeRobot(robot::defaultUrdfPath(), robot::tiltEndoscope());
   robot::KinematicsData data(model);
-  const control::Vector7d q0 = robot::authorsStartConfiguration();
+  const robot::JointVector q0 = robot::authorsStartConfiguration();
   robot::forwardKinematics(model, data, q0);
 
   control::RcmControllerParams params;  // the paper's Kp; Ki = Kd = 0 for the reference step

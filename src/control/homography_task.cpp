@@ -52,19 +52,23 @@ Eigen::Matrix<double, 4, 6> projectionMatrix(Projection projection) {
   return P;
 }
 
-TaskStatus normalisedHomography(const Eigen::Matrix3d& G, const Eigen::Matrix3d& K, Eigen::Matrix3d& H,
-                                HomographyScale scale) {
-  if (!G.allFinite() || !K.allFinite()) return TaskStatus::NonFiniteInput;
+namespace {
+bool invertible(const Eigen::Matrix3d& K) {
   const double det_K = K.determinant();
-  if (!(std::abs(det_K) > 1e-12 * std::pow(K.cwiseAbs().maxCoeff(), 3)) || det_K == 0.0) {
-    return TaskStatus::SingularIntrinsics;
-  }
+  return std::abs(det_K) > 1e-12 * std::pow(K.cwiseAbs().maxCoeff(), 3) && det_K != 0.0;
+}
+}  // namespace
+
+TaskStatus normalisedHomography(const Eigen::Matrix3d& G, const Eigen::Matrix3d& K_live,
+                                const Eigen::Matrix3d& K_target, Eigen::Matrix3d& H, HomographyScale scale) {
+  if (!G.allFinite() || !K_live.allFinite() || !K_target.allFinite()) return TaskStatus::NonFiniteInput;
+  if (!invertible(K_live) || !invertible(K_target)) return TaskStatus::SingularIntrinsics;
   Eigen::Matrix3d G_scaled = G;
   if (scale == HomographyScale::OpenCv) {
     if (!(std::abs(G(2, 2)) > 1e-12 * G.cwiseAbs().maxCoeff())) return TaskStatus::DegenerateHomography;
     G_scaled /= G(2, 2);
   }
-  Eigen::Matrix3d H_raw = K.inverse() * G_scaled * K;  // eq. (h_norm)
+  Eigen::Matrix3d H_raw = K_live.inverse() * G_scaled * K_target;  // eq. (h_norm), two intrinsics
   if (scale == HomographyScale::MedianSingularValue) {
     const Eigen::JacobiSVD<Eigen::Matrix3d> svd(H_raw);
     const Eigen::Vector3d sigma = svd.singularValues();  // descending
@@ -77,11 +81,14 @@ TaskStatus normalisedHomography(const Eigen::Matrix3d& G, const Eigen::Matrix3d&
   return TaskStatus::Ok;
 }
 
-TaskStatus homographyTaskError(const Eigen::Matrix3d& G, const Eigen::Matrix3d& K, Vector6d& e_t,
-                               HomographyScale scale, const Eigen::Vector3d& m_star) {
+TaskStatus homographyTaskError(const Eigen::Matrix3d& G, const Eigen::Matrix3d& K_live,
+                               const Eigen::Matrix3d& K_target, Vector6d& e_t, HomographyScale scale,
+                               const Eigen::Vector3d& m_star) {
   if (!m_star.allFinite()) return TaskStatus::NonFiniteInput;
   Eigen::Matrix3d H;
-  if (const TaskStatus status = normalisedHomography(G, K, H, scale); status != TaskStatus::Ok) return status;
+  if (const TaskStatus status = normalisedHomography(G, K_live, K_target, H, scale); status != TaskStatus::Ok) {
+    return status;
+  }
   // eq. (dc)
   const Eigen::Vector3d e_v = (H - Eigen::Matrix3d::Identity()) * m_star;
   const Eigen::Matrix3d S = H - H.transpose();
@@ -89,7 +96,8 @@ TaskStatus homographyTaskError(const Eigen::Matrix3d& G, const Eigen::Matrix3d& 
   return TaskStatus::Ok;
 }
 
-Eigen::Matrix3d planeHomography(const Eigen::Matrix3d& K, const Eigen::Matrix3d& R_world_target,
+Eigen::Matrix3d planeHomography(const Eigen::Matrix3d& K_live, const Eigen::Matrix3d& K_target,
+                                const Eigen::Matrix3d& R_world_target,
                                 const Eigen::Vector3d& p_world_target, const Eigen::Matrix3d& R_world_current,
                                 const Eigen::Vector3d& p_world_current, const Eigen::Vector3d& n_world,
                                 const Eigen::Vector3d& point_world) {
@@ -104,7 +112,7 @@ Eigen::Matrix3d planeHomography(const Eigen::Matrix3d& K, const Eigen::Matrix3d&
   const Eigen::Matrix3d R = R_world_current.transpose() * R_world_target;
   const Eigen::Vector3d t = R_world_current.transpose() * (p_world_target - p_world_current);
   const Eigen::Matrix3d H = R + t * n.transpose() / d;
-  return K * H * K.inverse();
+  return K_live * H * K_target.inverse();
 }
 
 }  // namespace pivot::control

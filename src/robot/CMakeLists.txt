@@ -1,11 +1,12 @@
 add_library(pivot_robot
   robot_model.cpp
   kinematics.cpp
-  endoscope.cpp)
+  endoscope.cpp
+  start_configuration.cpp)
 add_library(pivot::robot ALIAS pivot_robot)
 target_include_directories(pivot_robot PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)
 target_link_libraries(pivot_robot
-  PUBLIC Eigen3::Eigen orocos-kdl
-  PRIVATE pivot_options urdfdom::urdfdom_model)
+  PUBLIC Eigen3::Eigen
+  PRIVATE pivot_options orocos-kdl urdfdom::urdfdom_model)
 target_compile_definitions(pivot_robot PRIVATE PIVOT_SOURCE_MODELS_DIR="${PIVOT_MODELS_SOURCE_DIR}")

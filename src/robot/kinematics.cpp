@@ -1,5 +1,7 @@
 #include <pivot/robot/kinematics.hpp>
 
+#include "kdl_chain.hpp"
+
 #include <kdl/frames.hpp>
 
 namespace pivot::robot {
@@ -40,7 +42,7 @@ KinematicsData::KinematicsData(const RobotModel& model)
     if (segment_joint[s] < 0) continue;
     const auto j = static_cast<std::size_t>(segment_joint[s]);
     joint_first_link_[j] = static_cast<int>(s) + 1;  // segment s moves link s+1 and everything after it
-    joint_prismatic_[j] = model.chain().getSegment(static_cast<unsigned>(s)).getJoint().getType() ==
+    joint_prismatic_[j] = kdlChain(model).getSegment(static_cast<unsigned>(s)).getJoint().getType() ==
                           KDL::Joint::TransAxis;
   }
 }
@@ -54,7 +56,7 @@ KinematicsStatus forwardKinematics(const RobotModel& model, KinematicsData& data
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   data.link_pose_world_[0] = T;
   for (std::size_t s = 0; s < segment_joint.size(); ++s) {
-    const KDL::Segment& segment = model.chain().getSegment(static_cast<unsigned>(s));
+    const KDL::Segment& segment = kdlChain(model).getSegment(static_cast<unsigned>(s));
     const int j = segment_joint[s];
     if (j >= 0) {
       const auto ju = static_cast<std::size_t>(j);

@@ -1,5 +1,7 @@
 #include <pivot/robot/robot_model.hpp>
 
+#include "kdl_chain.hpp"
+
 #include <kdl/frames.hpp>
 #include <kdl/joint.hpp>
 #include <kdl/segment.hpp>
@@ -89,10 +91,11 @@ RobotModel RobotModel::fromUrdfString(const std::string& urdf_xml, const std::st
   std::reverse(joints_tip_to_base.begin(), joints_tip_to_base.end());
 
   RobotModel model;
+  auto chain = std::make_shared<Chain>();
   model.robot_name_ = urdf_model->getName();
   model.link_names_.push_back(base_link);
   for (const auto& joint : joints_tip_to_base) {
-    model.chain_.addSegment(toSegment(*joint, joint->child_link_name, source_name));
+    chain->kdl.addSegment(toSegment(*joint, joint->child_link_name, source_name));
     model.link_names_.push_back(joint->child_link_name);
     if (joint->type == urdf::Joint::FIXED) {
       model.segment_joint_.push_back(-1);
@@ -117,6 +120,12 @@ RobotModel RobotModel::fromUrdfString(const std::string& urdf_xml, const std::st
     model.limits_.push_back(limits);
   }
 
+  if (model.joint_names_.size() > static_cast<std::size_t>(kMaxJoints)) {
+    throw ModelError(source_name + ": the chain '" + base_link + "' → '" + tip_link + "' has " +
+                     std::to_string(model.joint_names_.size()) + " actuated joints; pivot supports at most " +
+                     std::to_string(kMaxJoints));
+  }
+  model.chain_ = std::move(chain);
   const auto n = static_cast<Eigen::Index>(model.limits_.size());
   model.q_lower_.resize(n);
   model.q_upper_.resize(n);

@@ -209,8 +209,7 @@ Response ServoSession::initialiseRcm(const JointState& js) {
   }
   // The paper's protocol: the trocar is where the tip is now, λ = 1.
   s.p_trocar = s.kin.linkPose(s.link_optical).translation();
-  const control::Vector7d q = js.position;
-  if (!s.controller.initialise(q, 1.0)) return {false, Reason::InvalidJointState};
+  if (!s.controller.initialise(js.position, 1.0)) return {false, Reason::InvalidJointState};
   s.rcm_initialised = true;
   s.last_valid_q = js.position;
   s.now = js.time_s;
@@ -323,6 +322,7 @@ bool ServoSession::clearFault() {
 void ServoSession::processFrame(const Frame& frame) {
   Impl& s = *impl_;
   vision::ViewFeatures target;
+  Eigen::Matrix3d K_target = Eigen::Matrix3d::Identity();
   std::uint64_t generation = 0;
   {
     std::lock_guard lock(s.mutex);
@@ -332,6 +332,7 @@ void ServoSession::processFrame(const Frame& frame) {
     s.last_new_frame_time = frame.time_s;
     if (s.state != SessionState::Servoing) return;
     target = s.graph.view(s.path[static_cast<std::size_t>(s.path_index)]).features;
+    K_target = s.graph.view(s.path[static_cast<std::size_t>(s.path_index)]).K;  // K′_target of eq. (h_norm)
     generation = s.goal_generation;
   }
 
@@ -350,7 +351,8 @@ void ServoSession::processFrame(const Frame& frame) {
   }
   Vector6d e_t = Vector6d::Zero();
   const bool valid = processed_ok && h.ok() &&
-                     control::homographyTaskError(h.G, K, e_t) == control::TaskStatus::Ok && e_t.allFinite();
+                     control::homographyTaskError(h.G, K, K_target, e_t) == control::TaskStatus::Ok &&
+                     e_t.allFinite();
 
   std::lock_guard lock(s.mutex);
   if (s.state != SessionState::Servoing || generation != s.goal_generation) return;  // goal changed meanwhile

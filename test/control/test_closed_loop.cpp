@@ -5,7 +5,8 @@
 // driving the controller itself in Velocity mode from the start pose with a random twist for 1 s.
 // Every run must converge (camera position error < 0.1 mm, orientation < 0.05°), the RCM deviation must stay
 // ≤ 0.5 mm and no joint position or velocity limit may be exceeded — with P_b and P_a, null space on and off,
-// and with RCM priority.
+// and with RCM priority, on the 7-joint LBR (from the authors' start configuration) and on the 6-joint UR5e (from
+// robot::startConfiguration(); J_cp is square, no null space).
 #include <pivot/control/homography_task.hpp>
 #include <pivot/control/rcm_controller.hpp>
 
@@ -40,7 +41,7 @@ struct Pose {
 
 struct Target {
   Pose camera;
-  Vector7d q;
+  robot::JointVector q;
 };
 
 struct RunFigures {
@@ -56,18 +57,14 @@ struct RunFigures {
   int refused_steps = 0;
 };
 
-class ClosedLoop : public ::testing::Test {
+class ClosedLoopBase : public ::testing::Test {
  protected:
-  static void SetUpTestSuite() {
-    model_ = new robot::RobotModel(robot::loadEndoscopeRobot(test::urdfPath(), robot::tiltEndoscope()));
-  }
-  static void TearDownTestSuite() {
-    delete model_;
-    model_ = nullptr;
-  }
-
-  ClosedLoop() : data_(*model_), q0_(robot::authorsStartConfiguration()) {
-    K_ << 386.172, 0.0, 164.881, 0.0, 390.572, 135.814, 0.0, 0.0, 1.0;  // tilt scope K′ (reference §7.4)
+  explicit ClosedLoopBase(const std::string& urdf)
+      : model_storage_(robot::loadEndoscopeRobot(urdf, robot::tiltEndoscope())),
+        model_(&model_storage_),
+        data_(*model_),
+        q0_(robot::startConfiguration(*model_, robot::tiltEndoscope())) {
+    K_ << 386.172, 0.0, 164.881, 0.0, 390.572, 135.814, 0.0, 0.0, 1.0;  // tilt scope K′ (docs/method.md)
     const Pose start = camera(q0_);
     const auto& scope = robot::tiltEndoscope();
     trocar_ = rcmPoint(data_.linkPose(model_->linkId(scope.link_i)).translation(), start.p, kLambdaStart);
@@ -77,7 +74,7 @@ class ClosedLoop : public ::testing::Test {
         Eigen::AngleAxisd(15.0 * M_PI / 180, Eigen::Vector3d(1, 1, 0).normalized()) * (-start.R.col(2));
   }
 
-  Pose camera(const Vector7d& q) {
+  Pose camera(const robot::JointVector& q) {
     EXPECT_EQ(robot::forwardKinematics(*model_, data_, q), robot::KinematicsStatus::Ok);
     const Eigen::Isometry3d& T = data_.linkPose(model_->linkId(robot::tiltEndoscope().link_optical));
     return {T.linear(), T.translation()};
@@ -114,11 +111,11 @@ class ClosedLoop : public ::testing::Test {
   }
 
   /// One servo leg from q towards the camera pose `target`; updates the figures, returns the final q.
-  Vector7d leg(RcmController& controller, Vector7d q, const Pose& target, RunFigures& fig, const char* label,
-               std::size_t k, bool& converged) {
-    const Vector7d& lower = model_->positionLower();
-    const Vector7d& upper = model_->positionUpper();
-    const Vector7d& qd_max = model_->velocityLimit();
+  robot::JointVector leg(RcmController& controller, robot::JointVector q, const Pose& target, RunFigures& fig,
+                         const char* label, std::size_t k, bool& converged) {
+    const robot::JointVector& lower = model_->positionLower();
+    const robot::JointVector& upper = model_->positionUpper();
+    const robot::JointVector& qd_max = model_->velocityLimit();
     controller.resetTaskState();  // as the servo does on a new goal
     RcmStepInput in;
     in.p_trocar_world = trocar_;
@@ -135,8 +132,8 @@ class ClosedLoop : public ::testing::Test {
       }
       if (converged_at >= 0 && t >= converged_at + kSettleTime) break;
       const Eigen::Matrix3d G =
-          planeHomography(K_, target.R, target.p, current.R, current.p, plane_normal_, plane_point_);
-      if (homographyTaskError(G, K_, in.task_camera) != TaskStatus::Ok) {
+          planeHomography(K_, K_, target.R, target.p, current.R, current.p, plane_normal_, plane_point_);
+      if (homographyTaskError(G, K_, K_, in.task_camera) != TaskStatus::Ok) {
         ADD_FAILURE() << label << " target " << k << ": degenerate homography";
         break;
       }
@@ -187,18 +184,18 @@ class ClosedLoop : public ::testing::Test {
     for (std::size_t k = 0; k < targets.size(); ++k) {
       EXPECT_TRUE(controller.initialise(q0_, kLambdaStart));
       bool converged = false;
-      Vector7d q = leg(controller, q0_, targets[k].camera, fig, label, k, converged);
+      robot::JointVector q = leg(controller, q0_, targets[k].camera, fig, label, k, converged);
       if (!converged) continue;
       q = leg(controller, q, start, fig, label, k, converged);
       sum_return_distance += (q - q0_).norm();
       max_return_distance = std::max(max_return_distance, (q - q0_).norm());
     }
     std::printf(
-        "[ closed loop %-22s ] %d/%d legs converged; max RCM deviation %.4f mm; worst final error %.5f mm, "
+        "[ closed loop %-22s n = %d ] %d/%d legs converged; max RCM deviation %.4f mm; worst final error %.5f mm, "
         "%.5f deg; time to converge mean %.2f s, max %.2f s (%d steps at 200 Hz); max |qd|/qd_max %.3f; min "
         "distance to a position limit %.3f rad; |q - q0| after the round trip mean %.2e, max %.2e rad; "
         "velocity/position-limited steps %ld/%ld\n",
-        label, fig.converged, fig.runs, fig.max_rcm_deviation * 1e3, fig.worst_final_position * 1e3,
+        label, model_->nq(), fig.converged, fig.runs, fig.max_rcm_deviation * 1e3, fig.worst_final_position * 1e3,
         fig.worst_final_orientation * 180 / M_PI, fig.converged ? fig.sum_convergence_time / fig.converged : 0.0,
         fig.max_convergence_time, static_cast<int>(fig.max_convergence_time / kDt), fig.max_velocity_ratio,
         fig.min_distance_to_limit, sum_return_distance / targets.size(), max_return_distance, fig.limited_steps,
@@ -226,19 +223,32 @@ class ClosedLoop : public ::testing::Test {
       max_distance = std::max(max_distance, (target.camera.p - start.p).norm());
       max_angle = std::max(max_angle, Eigen::AngleAxisd(start.R.transpose() * target.camera.R).angle());
     }
-    std::printf("[ closed loop %-22s ] %d targets up to %.1f mm and %.1f deg from the start view\n", label,
-                kTargets, max_distance * 1e3, max_angle * 180 / M_PI);
+    std::printf("[ closed loop %-22s n = %d ] %d targets up to %.1f mm and %.1f deg from the start view\n", label,
+                model_->nq(), kTargets, max_distance * 1e3, max_angle * 180 / M_PI);
     EXPECT_GT(max_distance, 0.01);
     EXPECT_GT(max_angle, 0.1);
     return servo(params, targets, label);
   }
 
-  static inline robot::RobotModel* model_ = nullptr;
+  robot::RobotModel model_storage_;
+  const robot::RobotModel* model_;
   bool expect_convergence_ = true;
   robot::KinematicsData data_;
-  Vector7d q0_;
+  robot::JointVector q0_;
   Eigen::Matrix3d K_;
   Eigen::Vector3d trocar_, plane_point_, plane_normal_;
+};
+
+/// The authors' arm, from their start configuration.
+class ClosedLoop : public ClosedLoopBase {
+ protected:
+  ClosedLoop() : ClosedLoopBase(test::urdfPath()) {}
+};
+
+/// The 6-joint UR5e, from robot::startConfiguration(): J_cp is square.
+class ClosedLoopUr5e : public ClosedLoopBase {
+ protected:
+  ClosedLoopUr5e() : ClosedLoopBase(test::ur5eUrdfPath()) {}
 };
 
 RcmControllerParams withNullSpace(RcmControllerParams p) {
@@ -282,6 +292,57 @@ TEST_F(ClosedLoop, PaWithTheRawDerivativeDoesNotConverge) {
   const RunFigures fig = servo(p, targets, "Pa, raw derivative");
   EXPECT_EQ(fig.converged, 0);
   EXPECT_LE(fig.max_velocity_ratio, 1.0 + 1e-12);  // the limits still hold while it oscillates
+}
+
+TEST_F(ClosedLoopUr5e, Pb) { runAndReport(withProjection(Projection::Pb), "Pb"); }
+TEST_F(ClosedLoopUr5e, Pa) { runAndReport(withProjection(Projection::Pa), "Pa"); }
+TEST_F(ClosedLoopUr5e, PbRcmPriority) {
+  RcmControllerParams p = withProjection(Projection::Pb);
+  p.rcm_priority = true;
+  runAndReport(p, "Pb + RCM priority");
+}
+
+// From the UR5e's start configuration, with the trocar at the tip (λ = 1, the paper's protocol): a camera twist
+// (insert, pivot, roll) for 2 s at 200 Hz. The RCM, measured at every configuration reached, stays at the trocar.
+TEST_F(ClosedLoopUr5e, PivotsAboutTheTipAtTheStartConfiguration) {
+  const Pose start = camera(q0_);
+  const Eigen::Vector3d trocar = start.p;
+  const auto& scope = robot::tiltEndoscope();
+  RcmController controller(*model_, scope);
+  ASSERT_TRUE(controller.initialise(q0_, 1.0));
+  RcmStepInput in;
+  in.q = q0_;
+  in.p_trocar_world = trocar;
+  in.dt = kDt;
+  in.mode = RcmMode::Velocity;
+  in.task_camera << 0.0, 0.0, 0.01, 0.1, -0.08, 0.15;  // v_z 10 mm/s, ω_x, ω_y, ω_z (rad/s)
+  RcmStepOutput out;
+  double max_rcm = 0.0, max_velocity_ratio = 0.0;
+  for (int k = 0; k < 400; ++k) {
+    ASSERT_EQ(controller.step(in, out), RcmStatus::Ok) << "step " << k << ": " << toString(out.status);
+    in.q = out.q_command;
+    max_velocity_ratio =
+        std::max(max_velocity_ratio, out.qd.cwiseAbs().cwiseQuotient(model_->velocityLimit()).maxCoeff());
+    camera(in.q);
+    const Eigen::Vector3d x_i = data_.linkPose(model_->linkId(scope.link_i)).translation();
+    const Eigen::Vector3d x_ip1 = data_.linkPose(model_->linkId(scope.link_optical)).translation();
+    const double lambda = std::clamp(lambdaFromTrocar(x_i, x_ip1, trocar), 0.0, 1.0);
+    max_rcm = std::max(max_rcm, (trocar - rcmPoint(x_i, x_ip1, lambda)).norm());
+  }
+  const Pose end = camera(in.q);
+  const double inserted = start.R.col(2).dot(end.p - start.p);
+  const double rotated = Eigen::AngleAxisd(start.R.transpose() * end.R).angle();
+  std::printf("[ UR5e pivot at the start ] 2 s: inserted %.1f mm, rotated %.1f deg, max RCM deviation %.4f mm, "
+              "max |qd|/qd_max %.3f\n",
+              inserted * 1e3, rotated * 180 / M_PI, max_rcm * 1e3, max_velocity_ratio);
+  EXPECT_LT(max_rcm, 1e-4);
+  EXPECT_GT(inserted, 0.015);          // 2 s at 10 mm/s
+  EXPECT_GT(rotated, 20 * M_PI / 180);  // |ω| ≈ 0.2 rad/s for 2 s
+  EXPECT_LE(max_velocity_ratio, 1.0 + 1e-12);
+  for (int j = 0; j < model_->nq(); ++j) {
+    EXPECT_GT(in.q[j], model_->positionLower()[j]);
+    EXPECT_LT(in.q[j], model_->positionUpper()[j]);
+  }
 }
 
 }  // namespace

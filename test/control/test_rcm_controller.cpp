@@ -7,6 +7,9 @@
 
 #include <Eigen/Geometry>
 
+#include <fstream>
+#include <sstream>
+
 namespace pivot::control {
 namespace {
 
@@ -21,7 +24,7 @@ class RcmControllerTest : public ::testing::Test {
     Eigen::Vector3d x_i, x_ip1;
     Eigen::Isometry3d camera;
   };
-  Frames frames(const Vector7d& q) {
+  Frames frames(const robot::JointVector& q) {
     EXPECT_EQ(robot::forwardKinematics(model_, data_, q), robot::KinematicsStatus::Ok);
     const auto& scope = robot::tiltEndoscope();
     return {data_.linkPose(model_.linkId(scope.link_i)).translation(),
@@ -39,7 +42,7 @@ class RcmControllerTest : public ::testing::Test {
     return p;
   }
 
-  RcmStepInput input(const Vector7d& q, const Vector6d& task, const Eigen::Vector3d& trocar, double dt,
+  RcmStepInput input(const robot::JointVector& q, const Vector6d& task, const Eigen::Vector3d& trocar, double dt,
                      RcmMode mode = RcmMode::Error) {
     RcmStepInput in;
     in.q = q;
@@ -58,7 +61,7 @@ class RcmControllerTest : public ::testing::Test {
 
   robot::RobotModel model_;
   robot::KinematicsData data_;
-  Vector7d q0_;
+  robot::JointVector q0_;
 };
 
 TEST_F(RcmControllerTest, DefaultParametersAreThePapersAndValid) {
@@ -98,7 +101,7 @@ TEST_F(RcmControllerTest, InvalidParametersAreRejectedWithAMessage) {
   EXPECT_EQ(controller.params().max_dt, RcmControllerParams{}.max_dt);
 }
 
-// The test vector (reference §1.13, the authors' law computed independently): at q0, λ = 1,
+// The test vector (docs/method.md, the authors' law computed independently): at q0, λ = 1,
 // x_trocar = x_{i+1}(q0), paper Kp, Ki = Kd = 0, μ = 5e-4, dt = 0.01 s, selected task error v_z = 0.1.
 TEST_F(RcmControllerTest, ReferenceStepAtTheStartConfiguration) {
   RcmController controller(model_, robot::tiltEndoscope(), referenceParams());
@@ -124,7 +127,7 @@ TEST_F(RcmControllerTest, ReferenceStepAtTheStartConfiguration) {
   EXPECT_NEAR(moved_camera.z(), 1.199e-3, 2e-6);
   EXPECT_NEAR(controller.lambda(), out.lambda_next, 0.0);
 
-  // Rotation about the optical axis: 1.801e-3 rad, Δλ ≈ 0 (reference §1.13).
+  // Rotation about the optical axis: 1.801e-3 rad, Δλ ≈ 0 (docs/method.md).
   ASSERT_TRUE(controller.initialise(q0_, 1.0));
   Vector6d wz = Vector6d::Zero();
   wz[5] = 0.1;
@@ -145,7 +148,7 @@ TEST_F(RcmControllerTest, VelocityModeTreatsTheTwistAsTheTaskVelocity) {
   Vector7d expected_dq;
   expected_dq << -0.001513, 0.000787, 0.000544, -0.000978, -0.003080, -0.001305, 0.002668;
   EXPECT_LT((velocity_out.dq - expected_dq).cwiseAbs().maxCoeff(), 1e-5);
-  EXPECT_EQ(controller.integral(), Vector7d::Zero());  // teleoperation is not integrated (reference §9.2)
+  EXPECT_EQ(controller.integral(), Vector7d::Zero());  // teleoperation is not integrated (docs/method.md)
   EXPECT_FALSE(controller.hasPreviousError());
 }
 
@@ -280,7 +283,7 @@ TEST_F(RcmControllerTest, PositionLimitsKeepEveryJointInsideTheMargin) {
   out.qd.cwiseAbs().maxCoeff(&j);
   const double direction = out.qd[j] > 0 ? 1.0 : -1.0;
   const double bound = direction > 0 ? model_.positionUpper()[j] - 0.05 : model_.positionLower()[j] + 0.05;
-  Vector7d q = q0_;
+  robot::JointVector q = q0_;
   q[j] = bound - direction * 0.25 * std::abs(out.dq[j]);  // a quarter of one step left
   const Eigen::Vector3d trocar_q = frames(q).x_ip1;
   ASSERT_TRUE(controller.initialise(q, 1.0));
@@ -306,7 +309,7 @@ TEST_F(RcmControllerTest, RefusedStepsChangeNoControllerState) {
   Vector6d e;
   e << 0.01, -0.02, 0.05, 0.02, -0.01, 0.03;
   RcmStepOutput out, twin_out;
-  Vector7d q = q0_;
+  robot::JointVector q = q0_;
   for (int k = 0; k < 5; ++k) {  // some history: λ, integral, previous error and derivative all non-trivial
     const Vector6d e_k = e * (1.0 - 0.1 * k);
     ASSERT_EQ(controller.step(input(q, e_k, trocar, 0.005), out), RcmStatus::Ok);
@@ -323,7 +326,7 @@ TEST_F(RcmControllerTest, RefusedStepsChangeNoControllerState) {
   const Eigen::Vector3d far_trocar = trocar + (f.x_ip1 - f.x_i).unitOrthogonal() * 0.05;  // 5 cm off the shaft
   Vector6d huge = e;
   huge[3] = 5.0;
-  Vector7d q_nan = q;
+  robot::JointVector q_nan = q;
   q_nan[3] = std::nan("");
   const struct {
     RcmStepInput in;
@@ -369,10 +372,10 @@ TEST_F(RcmControllerTest, NullSpaceObjectiveMovesTheJointsToRestWithoutMovingThe
   const Eigen::Vector3d trocar = rcmPoint(start.x_i, start.x_ip1, 0.6);
   RcmControllerParams p = referenceParams();
   p.nullspace_gain = 2.0;
-  p.q_rest = q0_ + (Vector7d() << 0.4, 0.0, -0.4, 0.0, 0.3, 0.0, 0.0).finished();
+  p.q_rest = robot::JointVector(q0_ + (Vector7d() << 0.4, 0.0, -0.4, 0.0, 0.3, 0.0, 0.0).finished());
   RcmController away(model_, robot::tiltEndoscope(), p);
   ASSERT_TRUE(away.initialise(q0_, 0.6));
-  Vector7d q = q0_;
+  robot::JointVector q = q0_;
   RcmStepOutput out;
   for (int k = 0; k < 200; ++k) {
     ASSERT_EQ(away.step(input(q, Vector6d::Zero(), trocar, 0.005), out), RcmStatus::Ok);
@@ -425,6 +428,112 @@ TEST_F(RcmControllerTest, RcmPriorityKeepsTheRcmExactlyAndStillMovesTheTask) {
   ASSERT_EQ(controller.step(input(q0_, vz(0.1), rcmPoint(f0.x_i, f0.x_ip1, 0.5) + offset, 0.005), out),
             RcmStatus::Ok);
   EXPECT_NEAR(out.rcm_error_predicted, 0.001, 2e-5);
+}
+
+// ---------------------------------------------------------------- any serial arm: n = 6 (UR5e), n < 6 refused
+
+class RcmControllerUr5e : public ::testing::Test {
+ protected:
+  RcmControllerUr5e()
+      : model_(robot::loadEndoscopeRobot(test::ur5eUrdfPath(), robot::tiltEndoscope())),
+        data_(model_),
+        q0_(robot::startConfiguration(model_, robot::tiltEndoscope())) {
+    EXPECT_EQ(robot::forwardKinematics(model_, data_, q0_), robot::KinematicsStatus::Ok);
+    x_i_ = data_.linkPose(model_.linkId(robot::tiltEndoscope().link_i)).translation();
+    x_ip1_ = data_.linkPose(model_.linkId(robot::tiltEndoscope().link_optical)).translation();
+  }
+  RcmStepInput input(const robot::JointVector& q, const Vector6d& task, RcmMode mode) const {
+    RcmStepInput in;
+    in.q = q;
+    in.task_camera = task;
+    in.p_trocar_world = rcmPoint(x_i_, x_ip1_, 0.6);
+    in.dt = 0.005;
+    in.mode = mode;
+    return in;
+  }
+  robot::RobotModel model_;
+  robot::KinematicsData data_;
+  robot::JointVector q0_;
+  Eigen::Vector3d x_i_, x_ip1_;
+};
+
+TEST_F(RcmControllerUr5e, StepsTheSixJointArm) {
+  RcmController controller(model_, robot::tiltEndoscope());
+  EXPECT_EQ(controller.numJoints(), 6);
+  ASSERT_TRUE(controller.initialise(q0_, 0.6));
+  Vector6d twist;
+  twist << 0.0, 0.0, 0.01, 0.05, -0.05, 0.1;
+  RcmStepOutput out;
+  ASSERT_EQ(controller.step(input(q0_, twist, RcmMode::Velocity), out), RcmStatus::Ok) << toString(out.status);
+  ASSERT_EQ(out.qd.size(), 6);
+  ASSERT_EQ(out.q_command.size(), 6);
+  EXPECT_GT(out.qd.norm(), 1e-3);
+  EXPECT_LT(out.rcm_error_predicted, 1e-5);
+  EXPECT_GT(controller.minSingularValue(), 1e-3);  // a square, regular J_cp at the start configuration
+  // The composite system is square: the task rows are met exactly (up to the damping).
+  const Eigen::Isometry3d before = data_.linkPose(model_.linkId(robot::tiltEndoscope().link_optical));
+  ASSERT_EQ(robot::forwardKinematics(model_, data_, out.q_command), robot::KinematicsStatus::Ok);
+  const Eigen::Isometry3d& after = data_.linkPose(model_.linkId(robot::tiltEndoscope().link_optical));
+  const Eigen::AngleAxisd rotation(before.linear().transpose() * after.linear());
+  const Eigen::Vector3d omega = rotation.angle() * rotation.axis() / 0.005;
+  EXPECT_NEAR(omega.z(), 0.1, 1e-3);
+  EXPECT_NEAR((before.linear().transpose() * (after.translation() - before.translation())).z() / 0.005, 0.01, 1e-4);
+
+  // A joint vector of another arm is refused, with nothing commanded.
+  const robot::JointVector seven = robot::JointVector::Zero(7);
+  EXPECT_EQ(controller.step(input(seven, twist, RcmMode::Velocity), out), RcmStatus::WrongJointCount);
+  EXPECT_EQ(out.dq, robot::JointVector::Zero(7));
+  EXPECT_EQ(out.velocity_scale, 0.0);
+  EXPECT_FALSE(controller.initialise(seven, 0.6));
+  RcmControllerParams wrong_rest;
+  wrong_rest.q_rest = seven;
+  EXPECT_NE(controller.setParams(wrong_rest).find("q_rest must have 6 entries"), std::string::npos);
+  EXPECT_THROW(RcmController(model_, robot::tiltEndoscope(), wrong_rest), std::invalid_argument);
+}
+
+// n = 6: J_cp is square, there is no null space, and the rest-configuration objective does nothing — exactly.
+TEST_F(RcmControllerUr5e, NullSpaceObjectiveDoesNothingForSixJoints) {
+  for (const bool priority : {false, true}) {
+    RcmControllerParams off;
+    off.rcm_priority = priority;
+    RcmControllerParams on = off;
+    on.nullspace_gain = 5.0;
+    on.q_rest = robot::JointVector(q0_ + robot::JointVector::Constant(6, 0.5));  // far from q0
+    RcmController without(model_, robot::tiltEndoscope(), off);
+    RcmController with(model_, robot::tiltEndoscope(), on);
+    ASSERT_TRUE(without.initialise(q0_, 0.6));
+    ASSERT_TRUE(with.initialise(q0_, 0.6));
+    robot::JointVector q_without = q0_, q_with = q0_;
+    Vector6d e;
+    e << 0.01, -0.02, 0.05, 0.02, -0.01, 0.03;
+    for (int k = 0; k < 50; ++k) {
+      RcmStepOutput a, b;
+      ASSERT_EQ(without.step(input(q_without, e, RcmMode::Error), a), RcmStatus::Ok);
+      ASSERT_EQ(with.step(input(q_with, e, RcmMode::Error), b), RcmStatus::Ok);
+      ASSERT_EQ(a.qd, b.qd) << "step " << k << (priority ? " (RCM priority)" : "");
+      q_without = a.q_command;
+      q_with = b.q_command;
+    }
+  }
+}
+
+TEST(RcmControllerArms, FewerThanSixJointsAreRefused) {
+  // The UR5e with its last joint fixed: 5 actuated joints cannot serve 4 task rows and 3 RCM rows.
+  std::ifstream file(test::ur5eUrdfPath());
+  std::stringstream text;
+  text << file.rdbuf();
+  std::string urdf = text.str();
+  const std::string joint6 = "<joint name=\"ur5e_joint_6\" type=\"revolute\">";
+  ASSERT_NE(urdf.find(joint6), std::string::npos);
+  urdf.replace(urdf.find(joint6), joint6.size(), "<joint name=\"ur5e_joint_6\" type=\"fixed\">");
+  const robot::RobotModel five = robot::RobotModel::fromUrdfString(urdf, "world", robot::tiltEndoscope().link_optical);
+  ASSERT_EQ(five.nq(), 5);
+  try {
+    RcmController controller(five, robot::tiltEndoscope());
+    ADD_FAILURE() << "a 5-joint arm was accepted";
+  } catch (const std::invalid_argument& e) {
+    EXPECT_NE(std::string(e.what()).find("has 5"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace

@@ -1,5 +1,5 @@
-// The RCM Jacobian (eq. dx_RCM) and the task Jacobian (eqs. proj, task_jac) against finite differences, and
-// the damped least squares against closed forms.
+// The RCM Jacobian (eq. dx_RCM) and the task Jacobian (eqs. proj, task_jac) against finite differences on the
+// 7-joint LBR and the 6-joint UR5e, and the damped least squares (SVD and Cholesky forms) against closed forms.
 #include <pivot/control/damped_least_squares.hpp>
 #include <pivot/control/rcm_jacobian.hpp>
 #include <pivot/robot/endoscope.hpp>
@@ -19,13 +19,19 @@ namespace {
 constexpr int kSamples = 1000;
 constexpr std::uint64_t kSeed = 20240603;  // fixed seed of every sampled test in this file
 
-class RcmJacobianTest : public ::testing::Test {
+/// The arms: the LBR Med 7 (n = 7, J_cp 7 × 8) and the UR5e (n = 6, J_cp square).
+std::string armUrdf(const std::string& arm) { return arm == "ur5e" ? test::ur5eUrdfPath() : test::urdfPath(); }
+
+class RcmJacobianTest : public ::testing::TestWithParam<std::string> {
  public:
   RcmJacobianTest()
-      : model_(robot::loadEndoscopeRobot(test::urdfPath(), robot::tiltEndoscope())),
+      : model_(robot::loadEndoscopeRobot(armUrdf(GetParam()), robot::tiltEndoscope())),
         data_(model_),
         link_i_(model_.linkId(robot::tiltEndoscope().link_i)),
-        link_optical_(model_.linkId(robot::tiltEndoscope().link_optical)) {}
+        link_optical_(model_.linkId(robot::tiltEndoscope().link_optical)),
+        J_i_(6, model_.nq()),
+        J_ip1_(6, model_.nq()) {}
+  int n() const { return model_.nq(); }
 
   void kinematics(const Eigen::VectorXd& q) {
     ASSERT_EQ(robot::forwardKinematics(model_, data_, q), robot::KinematicsStatus::Ok);
@@ -38,22 +44,24 @@ class RcmJacobianTest : public ::testing::Test {
   robot::RobotModel model_;
   robot::KinematicsData data_;
   robot::LinkId link_i_, link_optical_;
-  Matrix67d J_i_, J_ip1_;
+  LinkJacobian J_i_, J_ip1_;
 };
 
-TEST_F(RcmJacobianTest, RcmJacobianMatchesFiniteDifferencesOfTheRcmPoint) {
+TEST_P(RcmJacobianTest, RcmJacobianMatchesFiniteDifferencesOfTheRcmPoint) {
   // Samples of [q; λ]: q over the joint limits, λ over [0, 1].
-  Eigen::VectorXd lower(8), upper(8);
+  Eigen::VectorXd lower(n() + 1), upper(n() + 1);
   lower << model_.positionLower(), 0.0;
   upper << model_.positionUpper(), 1.0;
   const auto samples = test::uniformSamples(lower, upper, kSamples, kSeed);
   const auto rcm_point = [&](const Eigen::VectorXd& q_lambda) {
-    kinematics(q_lambda.head<7>());
-    return Eigen::VectorXd(rcmPoint(x_i(), x_ip1(), q_lambda[7]));  // eq. (lambda)
+    kinematics(q_lambda.head(n()));
+    return Eigen::VectorXd(rcmPoint(x_i(), x_ip1(), q_lambda[n()]));  // eq. (lambda)
   };
   const auto rcm_jacobian = [&](const Eigen::VectorXd& q_lambda) {
-    kinematics(q_lambda.head<7>());
-    return Eigen::MatrixXd(rcmJacobian(J_i_, J_ip1_, x_i(), x_ip1(), q_lambda[7]));  // eq. (dx_RCM)
+    kinematics(q_lambda.head(n()));
+    const RcmJacobian J = rcmJacobian(J_i_, J_ip1_, x_i(), x_ip1(), q_lambda[n()]);  // eq. (dx_RCM)
+    EXPECT_EQ(J.cols(), n() + 1);
+    return Eigen::MatrixXd(J);
   };
   EXPECT_TRUE(test::checkJacobian(samples, rcm_point, rcm_jacobian, 1e-7));
 }
@@ -68,7 +76,8 @@ void checkTaskJacobian(RcmJacobianTest& fixture, Projection projection) {
   for (const Eigen::VectorXd& q0 : samples) {
     fixture.kinematics(q0);
     const Eigen::Isometry3d T0 = fixture.data_.linkPose(fixture.link_optical_);
-    const Matrix47d J_t = taskJacobian(projection, T0.linear(), fixture.J_ip1_);
+    const TaskJacobian J_t = taskJacobian(projection, T0.linear(), fixture.J_ip1_);
+    EXPECT_EQ(J_t.cols(), fixture.n());
     const auto body_displacement = [&](const Eigen::VectorXd& q) {
       EXPECT_EQ(robot::forwardKinematics(fixture.model_, fixture.data_, q), robot::KinematicsStatus::Ok);
       const Eigen::Isometry3d T = fixture.data_.linkPose(fixture.link_optical_);
@@ -83,38 +92,41 @@ void checkTaskJacobian(RcmJacobianTest& fixture, Projection projection) {
     const Eigen::MatrixXd numeric = test::numericJacobian(body_displacement, q0);
     worst = std::max(worst, (numeric - Eigen::MatrixXd(J_t)).cwiseAbs().maxCoeff());
   }
-  std::cout << "[ task Jacobian " << toString(projection) << " ] max |J_t - J_numeric| = " << worst << " over "
+  std::cout << "[ task Jacobian " << toString(projection) << ", n = " << fixture.n() << " ] max |J_t - J_numeric| = " << worst << " over "
             << samples.size() << " samples\n";
 }
 
-TEST_F(RcmJacobianTest, TaskJacobianPbMatchesFiniteDifferencesOfTheCameraBodyMotion) {
+TEST_P(RcmJacobianTest, TaskJacobianPbMatchesFiniteDifferencesOfTheCameraBodyMotion) {
   checkTaskJacobian(*this, Projection::Pb);
 }
 
-TEST_F(RcmJacobianTest, TaskJacobianPaMatchesFiniteDifferencesOfTheCameraBodyMotion) {
+TEST_P(RcmJacobianTest, TaskJacobianPaMatchesFiniteDifferencesOfTheCameraBodyMotion) {
   checkTaskJacobian(*this, Projection::Pa);
 }
 
-TEST_F(RcmJacobianTest, CompositeJacobianStacksTaskAndRcmRows) {
-  kinematics(robot::authorsStartConfiguration());
-  const Matrix38d J_rcm = rcmJacobian(J_i_, J_ip1_, x_i(), x_ip1(), 0.3);
-  const Matrix47d J_t = taskJacobian(Projection::Pb, data_.linkPose(link_optical_).linear(), J_ip1_);
-  const Matrix78d J_cp = compositeJacobian(J_t, J_rcm);  // eq. (task_jac)
-  EXPECT_EQ(Matrix47d(J_cp.topLeftCorner<4, 7>()), J_t);
+TEST_P(RcmJacobianTest, CompositeJacobianStacksTaskAndRcmRows) {
+  kinematics(robot::startConfiguration(model_, robot::tiltEndoscope()));
+  const RcmJacobian J_rcm = rcmJacobian(J_i_, J_ip1_, x_i(), x_ip1(), 0.3);
+  const TaskJacobian J_t = taskJacobian(Projection::Pb, data_.linkPose(link_optical_).linear(), J_ip1_);
+  const CompositeJacobian J_cp = compositeJacobian(J_t, J_rcm);  // eq. (task_jac)
+  ASSERT_EQ(J_cp.rows(), 7);
+  ASSERT_EQ(J_cp.cols(), n() + 1);
+  EXPECT_EQ(Eigen::MatrixXd(J_cp.topLeftCorner(4, n())), Eigen::MatrixXd(J_t));
   EXPECT_EQ(Vector4d(J_cp.topRightCorner<4, 1>()), Vector4d::Zero());
-  EXPECT_EQ(Matrix38d(J_cp.bottomRows<3>()), J_rcm);
-  // The reference's singular values at q0, λ = 1 (reference §1.13, computed independently).
-  const Matrix78d J_cp1 = compositeJacobian(J_t, rcmJacobian(J_i_, J_ip1_, x_i(), x_ip1(), 1.0));
+  EXPECT_EQ(Eigen::MatrixXd(J_cp.bottomRows<3>()), Eigen::MatrixXd(J_rcm));
+  if (n() != 7) return;
+  // The reference's singular values at q0, λ = 1 (docs/method.md, computed independently).
+  const CompositeJacobian J_cp1 = compositeJacobian(J_t, rcmJacobian(J_i_, J_ip1_, x_i(), x_ip1(), 1.0));
   Vector7d expected;
   expected << 2.0951, 1.9030, 1.4649, 0.4573, 0.2979, 0.1951, 0.1381;
-  const Eigen::JacobiSVD<Matrix78d> svd(J_cp1, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(J_cp1, Eigen::ComputeFullU | Eigen::ComputeFullV);
   EXPECT_LT((svd.singularValues() - expected).cwiseAbs().maxCoeff(), 1e-4) << svd.singularValues().transpose();
 }
 
-TEST_F(RcmJacobianTest, LambdaFeedbackProjectsTheTrocarOntoTheShaft) {
-  kinematics(robot::authorsStartConfiguration());
+TEST_P(RcmJacobianTest, LambdaFeedbackProjectsTheTrocarOntoTheShaft) {
+  kinematics(robot::startConfiguration(model_, robot::tiltEndoscope()));
   const Eigen::Vector3d shaft = x_ip1() - x_i();
-  EXPECT_NEAR(shaft.norm(), 0.2874, 1e-4);  // L of the tilt scope (reference §1.1)
+  EXPECT_NEAR(shaft.norm(), 0.2874, 1e-4);  // L of the tilt scope (docs/method.md)
   const Eigen::Vector3d lateral = shaft.unitOrthogonal() * 0.003;
   for (const double lambda : {0.0, 0.25, 0.6, 1.0, 1.3}) {
     const Eigen::Vector3d trocar = rcmPoint(x_i(), x_ip1(), lambda) + lateral;
@@ -124,6 +136,10 @@ TEST_F(RcmJacobianTest, LambdaFeedbackProjectsTheTrocarOntoTheShaft) {
                 1e-15);
   }
 }
+
+INSTANTIATE_TEST_SUITE_P(Arms, RcmJacobianTest, ::testing::Values("lbr", "ur5e"));
+
+using Matrix78d = Eigen::Matrix<double, 7, 8>;
 
 TEST(DampedLeastSquares, MatchesTheClosedFormsAndThePseudoInverse) {
   std::mt19937_64 rng(5);  // fixed seed
@@ -146,6 +162,49 @@ TEST(DampedLeastSquares, MatchesTheClosedFormsAndThePseudoInverse) {
     EXPECT_LT((x - Vector8d(cod.solve(Eigen::VectorXd(b)))).norm(), 1e-10);
     EXPECT_LT((J * x - b).norm(), 1e-10);
   }
+}
+
+// The Cholesky form is the same damped least squares as the SVD form, for the 7 × (n + 1) shapes of J_cp
+// (n = 6: square; n = 7; n = 12) and the 3 × (n + 1), 4 × (n + 1) of the RCM-priority step.
+template <int Rows>
+void checkCholeskyForm(int cols, std::mt19937_64& rng) {
+  std::normal_distribution<double> normal;
+  using Wide = Eigen::Matrix<double, Rows, Eigen::Dynamic, Eigen::ColMajor, Rows, kMaxUnknowns>;
+  Wide J(Rows, cols);
+  for (Eigen::Index k = 0; k < J.size(); ++k) J.data()[k] = normal(rng);
+  Eigen::Matrix<double, Rows, 1> b;
+  for (Eigen::Index k = 0; k < b.size(); ++k) b[k] = normal(rng);
+  const Eigen::JacobiSVD<Wide> svd(J, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  Eigen::LLT<Eigen::Matrix<double, Rows, Rows>> llt;
+  for (const double mu : {5e-4, 0.3}) {
+    UnknownVector x_svd(cols), x_llt(cols);
+    dampedLeastSquaresSolve(svd, mu, b, x_svd);
+    ASSERT_TRUE(dampedLeastSquaresSolveCholesky(J, mu, b, x_llt, llt));
+    // Rounding of the normal equations grows with the squared condition number of J Jᵀ + μ² I.
+    const double sigma_max = svd.singularValues()[0];
+    const double sigma_min = std::max(svd.singularValues()[Rows - 1], mu);
+    const double condition2 = (sigma_max * sigma_max + mu * mu) / (sigma_min * sigma_min);
+    EXPECT_LT((x_svd - x_llt).norm(), 1e-14 * condition2 * (1.0 + x_svd.norm()))
+        << Rows << " x " << cols << ", mu " << mu << ", cond^2 " << condition2;
+  }
+}
+
+TEST(DampedLeastSquares, CholeskyFormEqualsTheSvdForm) {
+  std::mt19937_64 rng(17);  // fixed seed
+  for (int trial = 0; trial < 50; ++trial) {
+    for (const int n : {6, 7, 12}) {
+      checkCholeskyForm<7>(n + 1, rng);
+      checkCholeskyForm<4>(n + 1, rng);
+      checkCholeskyForm<3>(n + 1, rng);
+    }
+  }
+  // μ = 0 and a rank-deficient J: no Cholesky factor; the caller falls back to the SVD form.
+  Eigen::Matrix<double, 7, Eigen::Dynamic, Eigen::ColMajor, 7, kMaxUnknowns> J = Eigen::MatrixXd::Zero(7, 7);
+  J(0, 0) = 1.0;
+  Eigen::LLT<Eigen::Matrix<double, 7, 7>> llt;
+  UnknownVector x = UnknownVector::Constant(7, 42.0);
+  EXPECT_FALSE(dampedLeastSquaresSolveCholesky(J, 0.0, Vector7d::Ones(), x, llt));
+  EXPECT_EQ(x, UnknownVector::Constant(7, 42.0));  // unchanged
 }
 
 }  // namespace

@@ -1,4 +1,6 @@
-pivot_add_test(NAME test_robot SOURCES test_robot_model.cpp test_kinematics.cpp LIBS pivot::robot)
+pivot_add_test(NAME test_robot SOURCES test_robot_model.cpp test_kinematics.cpp test_ur5e.cpp
+  LIBS pivot::robot orocos-kdl)
+target_include_directories(test_robot PRIVATE ${PROJECT_SOURCE_DIR}/src/robot)  # kdl_chain.hpp
 pivot_add_test(NAME test_robot_alloc SOURCES test_kinematics_alloc.cpp LIBS pivot::robot ALLOC)
 add_test(NAME apps.fk_json COMMAND pivot fk --q start --json)
 set_tests_properties(apps.fk_json PROPERTIES LABELS unit PASS_REGULAR_EXPRESSION "\"shaft_length\": 0\\.287")

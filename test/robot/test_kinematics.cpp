@@ -1,6 +1,8 @@
 #include <pivot/robot/endoscope.hpp>
 #include <pivot/robot/kinematics.hpp>
 
+#include "kdl_chain.hpp"  // private to the robot layer: the KDL chain behind the model
+
 #include <kdl/chainjnttojacsolver.hpp>
 
 #include "jacobian_check.hpp"
@@ -35,7 +37,7 @@ TEST(Kinematics, AuthorsStartConfigurationReproducesPublishedPoses) {
   const Eigen::Isometry3d camera = f.pose(q0, f.camera);
   const Eigen::Vector3d p_i = f.data.linkPose(f.x_i).translation();
   const Eigen::Vector3d p_ip1 = camera.translation();
-  // reference-implementation.md 7.3 (computed independently): within 0.1 mm.
+  // the authors' recorded start pose (docs/method.md, computed independently): within 0.1 mm.
   EXPECT_LT((p_ip1 - Eigen::Vector3d(0.843198, -0.056840, 0.197582)).norm(), 1e-4);
   EXPECT_LT((p_i - Eigen::Vector3d(0.826310, 0.139219, 0.407045)).norm(), 1e-4);
   EXPECT_NEAR((p_ip1 - p_i).norm(), 0.2874, 1e-9);
@@ -85,7 +87,7 @@ TEST(Kinematics, JacobiansMatchFiniteDifferences) {
 
 TEST(Kinematics, JacobianAgreesWithKdlSolver) {
   Fixture f;
-  KDL::ChainJntToJacSolver solver(f.model.chain());
+  KDL::ChainJntToJacSolver solver(kdlChain(f.model));
   for (const auto& q : test::uniformSamples(f.model.positionLower(), f.model.positionUpper(), 50, 7)) {
     KDL::JntArray q_kdl(7);
     q_kdl.data = q;

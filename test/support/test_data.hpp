@@ -22,6 +22,8 @@ inline std::filesystem::path dataPath(const std::string& relative) {
 
 inline std::string modelsDirectory() { return PIVOT_TEST_MODELS_DIR; }
 inline std::string urdfPath() { return modelsDirectory() + "/lbr_med7_r800_storz.urdf"; }
+/// The 6-joint arm: a UR5e carrying the same scopes.
+inline std::string ur5eUrdfPath() { return modelsDirectory() + "/ur5e_storz.urdf"; }
 
 }  // namespace pivot::test
 

@@ -1,13 +1,18 @@
 #pragma once
 /// @file
 /// The homography visual-servo task (paper §Homography-based Visual Servoing Task):
-/// G (target pixels → current pixels) and K′ → H = K′⁻¹ G K′ (eq. h_norm) → task error
-/// e_t' = [e_v; e_ω] in the camera frame (eq. dc), and the projections P_a / P_b (eq. projection).
+/// G (target pixels → live pixels) and the two images' intrinsics → H = K′_live⁻¹ G K′_target (eq. h_norm) →
+/// task error e_t' = [e_v; e_ω] in the camera frame (eq. dc), and the projections P_a / P_b (eq. projection).
 /// Pure functions: no allocation, no exceptions.
 ///
-/// Convention (tested in test/control/test_homography_task.cpp): for a target camera C* and a current
-/// camera C observing the plane nᵀ X* = d (n, d in C*), X_C = R X* + t with (R, t) the pose of C* in C, and
-///   H = R + t nᵀ / d,   G = K′ H K′⁻¹,   p_current ∝ G p_target.
+/// Convention (tested in test/control/test_homography_task.cpp; docs/method.md, "two intrinsics"):
+///  - "target" is the stored view the servo drives back to (camera C*, its processed image's K′_target — the
+///    View::K it was captured with); "live" is the current frame (camera C, its processed image's K′_live).
+///    The two differ whenever the crop of the field-of-view circle differs between the frames.
+///  - G maps target pixels to live pixels: p_live ∝ G p_target (as cv::findHomography(target, live) returns it).
+///  - For the plane nᵀ X* = d (n, d in C*) and X_C = R X* + t ((R, t) the pose of C* in C):
+///      H = R + t nᵀ / d,   G = K′_live H K′_target⁻¹,   so H = K′_live⁻¹ G K′_target.
+///    Using one K′ for both images is right only while both crops are the same.
 /// The resulting e_t' = [e_v; e_ω] is, up to the gains, the camera velocity (camera frame, [v; ω]) that
 /// drives C back to C*: a camera displaced by +δ along x gives e_v,x = −δ/d.
 
@@ -36,8 +41,8 @@ enum class HomographyScale {
 
 enum class TaskStatus {
   Ok = 0,
-  NonFiniteInput,        ///< G, K′ or m* contains NaN/Inf
-  SingularIntrinsics,    ///< K′ not invertible
+  NonFiniteInput,        ///< G, K′_live, K′_target or m* contains NaN/Inf
+  SingularIntrinsics,    ///< K′_live or K′_target not invertible
   DegenerateHomography,  ///< H singular (rank < 2) or G(2,2) = 0 under HomographyScale::OpenCv
 };
 const char* toString(TaskStatus status);
@@ -46,30 +51,39 @@ const char* toString(TaskStatus status);
 /// Projection's documentation.
 Eigen::Matrix<double, 4, 6> projectionMatrix(Projection projection);
 
-/// The normalised homography H = K′⁻¹ G K′ (eq. h_norm), scaled by @p scale.
-/// @param[out] H  unchanged on failure
-TaskStatus normalisedHomography(const Eigen::Matrix3d& G, const Eigen::Matrix3d& K, Eigen::Matrix3d& H,
+/// The normalised homography H = K′_live⁻¹ G K′_target (eq. h_norm), scaled by @p scale.
+/// @param[in]  G         target pixels → live pixels (any non-zero scale)
+/// @param[in]  K_live    K′ of the live (current) processed image
+/// @param[in]  K_target  K′ of the target view's processed image
+/// @param[out] H         unchanged on failure
+TaskStatus normalisedHomography(const Eigen::Matrix3d& G, const Eigen::Matrix3d& K_live,
+                                const Eigen::Matrix3d& K_target, Eigen::Matrix3d& H,
                                 HomographyScale scale = HomographyScale::MedianSingularValue);
 
 /// eq. (h_norm) and eq. (dc): e_v = (H − I) m*, [e_ω]× = H − Hᵀ, with e_ω = vee(H − Hᵀ)
 /// = (S₂₁, S₀₂, S₁₀) of S = H − Hᵀ (twice the usual vee of the skew part, as in the paper and the authors' code).
-/// @param[in] G      projective homography, target pixels → current pixels (any non-zero scale)
-/// @param[in] K      intrinsics K′ of the (processed) images
-/// @param[out] e_t   [e_v; e_ω], camera frame, dimensionless; unchanged on failure
-/// @param[in] scale  scale convention of H
-/// @param[in] m_star normalised desired point, default the principal point (0, 0, 1)
-TaskStatus homographyTaskError(const Eigen::Matrix3d& G, const Eigen::Matrix3d& K, Vector6d& e_t,
+/// @param[in] G         projective homography, target pixels → live pixels (any non-zero scale)
+/// @param[in] K_live    K′ of the live (current) processed image
+/// @param[in] K_target  K′ of the target view's processed image (View::K)
+/// @param[out] e_t      [e_v; e_ω], camera frame, dimensionless; unchanged on failure
+/// @param[in] scale     scale convention of H
+/// @param[in] m_star    normalised desired point (target image), default the principal point (0, 0, 1)
+TaskStatus homographyTaskError(const Eigen::Matrix3d& G, const Eigen::Matrix3d& K_live,
+                               const Eigen::Matrix3d& K_target, Vector6d& e_t,
                                HomographyScale scale = HomographyScale::MedianSingularValue,
                                const Eigen::Vector3d& m_star = Eigen::Vector3d::UnitZ());
 
 /// The exact projective homography between two camera poses viewing a plane (for tests, simulation and
-/// ground truth): G = K (R + t nᵀ/d) K⁻¹ with (R, t) the pose of the target camera in the current camera.
+/// ground truth): G = K′_live (R + t nᵀ/d) K′_target⁻¹ with (R, t) the pose of the target camera in the live
+/// (current) camera.
+/// @param[in] K_live, K_target                  intrinsics of the live and of the target image
 /// @param[in] R_world_target, p_world_target    target camera pose (camera → world)
-/// @param[in] R_world_current, p_world_current  current camera pose (camera → world)
+/// @param[in] R_world_current, p_world_current  live camera pose (camera → world)
 /// @param[in] n_world, point_world  the plane: normal and one point on it, world frame
-/// @return G mapping target pixels to current pixels; its H = K⁻¹ G K has median singular value 1.
+/// @return G mapping target pixels to live pixels; its H = K′_live⁻¹ G K′_target has median singular value 1.
 /// @warning both cameras must be on the same side of the plane and not on it.
-Eigen::Matrix3d planeHomography(const Eigen::Matrix3d& K, const Eigen::Matrix3d& R_world_target,
+Eigen::Matrix3d planeHomography(const Eigen::Matrix3d& K_live, const Eigen::Matrix3d& K_target,
+                                const Eigen::Matrix3d& R_world_target,
                                 const Eigen::Vector3d& p_world_target, const Eigen::Matrix3d& R_world_current,
                                 const Eigen::Vector3d& p_world_current, const Eigen::Vector3d& n_world,
                                 const Eigen::Vector3d& point_world);

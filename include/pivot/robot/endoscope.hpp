@@ -24,14 +24,37 @@ EndoscopeLinks straightEndoscope();
 /// "tilt" or "straight". @throws ModelError for any other name.
 EndoscopeLinks endoscopeByName(const std::string& name);
 
-/// The authors' start configuration q0 (rad), "best re pos" of h_rcm_vs_server_node.cpp
-/// (reference-implementation.md section 1.13): the tilt scope's tip sits at the trocar here.
+/// The authors' start configuration q0 (rad) of the LBR Med 7, "best re pos" of their server node
+/// (docs/method.md): the tilt scope's tip sits at the trocar here.
 Eigen::VectorXd authorsStartConfiguration();
+
+/// World height (m) of the tilt scope's optical centre x_{i+1} at authorsStartConfiguration() on the LBR Med 7
+/// (`pivot fk --q start`; test_robot checks it against the LBR's forward kinematics): the trocar height of pivot's
+/// scene, which startConfiguration() gives every other arm.
+inline constexpr double kStartTipHeight = 0.197582;
+
+/// The configuration an arm starts from, with the scope's tip x_{i+1} at the trocar (λ = 1):
+/// - the LBR Med 7 (joints lbr_A1 … lbr_A7): authorsStartConfiguration(), unchanged;
+/// - any other arm: derived by inverse kinematics on @p model. The optical frame is placed with
+///   - the shaft (x_i → x_{i+1}, the optical axis) pointing straight down (world −z),
+///   - the tip at the world height kStartTipHeight and at a horizontal reach r from the base along world +x,
+///   - a roll ψ about the shaft (ψ = 0: image up = world +x);
+///   over the candidates r ∈ {0.30, 0.35, …, 0.80} m and ψ ∈ {0, 90°, 180°, 270°}, each solved by damped
+///   Newton steps from 24 fixed seeds (the middle of the limits and 23 drawn with std::mt19937_64(1)), revolute
+///   angles wrapped by 2π towards 0 where the limits allow. A solution counts when the pose is met to 1e-10,
+///   every joint is at least min(0.5 rad, 10 % of its range) inside its limits and the arm is clear of the
+///   patient (every link origin before x_i that is within 0.25 m horizontally of the tip lies at least 0.1 m
+///   above it: elbow up, nothing in the phantom); of those, the one whose camera
+///   Jacobian (6 × n, world [v; ω]) has the largest smallest singular value — the furthest from a singularity,
+///   where the RCM controller can pivot in every direction — is returned. Deterministic.
+/// @return n joint positions (rad)
+/// @throws ModelError when no candidate is reachable with that margin (the message says so).
+Eigen::VectorXd startConfiguration(const RobotModel& model, const EndoscopeLinks& scope);
 
 /// The folder holding pivot's models: $PIVOT_MODELS_DIR if set, else the installed share/pivot/models
 /// next to the executable, else the source tree's models/ (for builds run in place).
 std::string modelsDirectory();
-/// modelsDirectory() + "/lbr_med7_r800_storz.urdf": the one robot description.
+/// modelsDirectory() + "/lbr_med7_r800_storz.urdf": the default robot description (the authors' arm).
 std::string defaultUrdfPath();
 
 /// The chain world → optical frame of @p scope from @p urdf_path.
