@@ -34,7 +34,7 @@ function(pivot_add_test)
     ENVIRONMENT "PIVOT_MODELS_DIR=${PIVOT_MODELS_SOURCE_DIR}")
 endfunction()
 
-foreach(layer robot control vision servo sim gui apps)
+foreach(layer robot control vision servo runtime sim gui apps)
   if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/${layer}/CMakeLists.txt")
     if(layer STREQUAL "sim" AND NOT TARGET pivot::sim)
       continue()
@@ -45,3 +45,8 @@ foreach(layer robot control vision servo sim gui apps)
     add_subdirectory(${layer})
   endif()
 endforeach()
+
+# The repository cites only itself: docs/method.md anchors and equation labels exist, nothing points outside.
+add_test(NAME docs.citations
+  COMMAND ${CMAKE_COMMAND} -DPIVOT_ROOT=${PROJECT_SOURCE_DIR} -P ${CMAKE_CURRENT_SOURCE_DIR}/docs/check_citations.cmake)
+set_tests_properties(docs.citations PROPERTIES LABELS unit TIMEOUT 60)
