@@ -203,7 +203,8 @@ RcmStatus RcmController::step(const RcmStepInput& in, RcmStepOutput& out) {
   const Eigen::Isometry3d& T_camera = data_.linkPose(link_optical_);
   const Eigen::Vector3d x_ip1 = T_camera.translation();
 
-  // --- λ: the paper's feedback, the trocar projected onto the shaft (not x_RCM as in the authors' code, docs/method.md), in [0, 1].
+  // --- λ: the paper's feedback, the trocar projected onto the shaft (not x_RCM as in the authors' code,
+  // docs/method.md §D1), in [0, 1].
   double lambda = lambda_;
   if (params_.lambda_feedback) lambda = lambdaFromTrocar(x_i, x_ip1, in.p_trocar_world);
   if (lambda < 0.0 || lambda > 1.0) out.limits |= kLimitLambda;
@@ -327,7 +328,7 @@ void RcmController::solve(const Vector7d& u, UnknownVector& x) {
 void RcmController::solveRcmPriority(const Vector7d& u, UnknownVector& x) {
   // RCM first: x_r = J_RCM^# u_RCM; the task acts in the null space N = I − E Eᵀ of J_RCM (E an orthonormal
   // basis of its row space): x = x_r + N (J_t' N)^# (u_t − J_t' x_r), J_t' = [J_t 0] the task rows of J_cp.
-  // (The authors' variant omitted the J_t' x_r compensation and the projection of J_t'; docs/method.md.)
+  // (The authors' variant omitted the J_t' x_r compensation and the projection of J_t'; docs/method.md §D11.)
   const Eigen::Index m = n_ + 1;
   const Eigen::Vector3d u_rcm = u.tail<3>();
   UnknownVector x_rcm(m);

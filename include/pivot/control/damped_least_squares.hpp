@@ -1,7 +1,7 @@
 #pragma once
 /// @file
 /// Damped least squares, the pseudo-inverse of eq. (pid): J^# = V diag(σ_k / (σ_k² + μ²)) Uᵀ = Jᵀ (J Jᵀ + μ² I)⁻¹
-/// (the authors computed it from a full SVD; see docs/method.md). Two forms of the same solution: from an SVD
+/// (the authors computed it from a full SVD; docs/method.md §pid). Two forms of the same solution: from an SVD
 /// (any μ ≥ 0, skips exactly-zero singular values) and from a Cholesky factorisation of the small R × R matrix
 /// J Jᵀ + μ² I (μ > 0, or a full-row-rank J) — several times cheaper for the controller's 7 × (n + 1) J_cp.
 /// Fixed-size or fixed-maximum-size matrices only, so nothing allocates.

@@ -5,7 +5,7 @@
 /// task error e_t' = [e_v; e_ω] in the camera frame (eq. dc), and the projections P_a / P_b (eq. projection).
 /// Pure functions: no allocation, no exceptions.
 ///
-/// Convention (tested in test/control/test_homography_task.cpp; docs/method.md, "two intrinsics"):
+/// Convention (tested in test/control/test_homography_task.cpp; docs/method.md §homography-direction, §D13):
 ///  - "target" is the stored view the servo drives back to (camera C*, its processed image's K′_target — the
 ///    View::K it was captured with); "live" is the current frame (camera C, its processed image's K′_live).
 ///    The two differ whenever the crop of the field-of-view circle differs between the frames.

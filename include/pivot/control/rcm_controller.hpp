@@ -1,8 +1,8 @@
 #pragma once
 /// @file
 /// The composite-Jacobian RCM task controller (paper eqs. lambda, dx_RCM, task_jac, pid, proj, projection),
-/// fixed where the authors' code was wrong (docs/method.md, deviations) and made safe for a real arm. Any serial
-/// arm of n joints, 6 ≤ n ≤ robot::kMaxJoints: the DOF comes from the RobotModel.
+/// fixed where the authors' code was wrong (docs/method.md §control-step, §D1–§D11) and made safe for a real
+/// arm. Any serial arm of n joints, 6 ≤ n ≤ robot::kMaxJoints: the DOF comes from the RobotModel.
 ///
 /// One call per control period, ruckig-style:
 /// @code

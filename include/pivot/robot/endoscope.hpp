@@ -25,7 +25,7 @@ EndoscopeLinks straightEndoscope();
 EndoscopeLinks endoscopeByName(const std::string& name);
 
 /// The authors' start configuration q0 (rad) of the LBR Med 7, "best re pos" of their server node
-/// (docs/method.md): the tilt scope's tip sits at the trocar here.
+/// (docs/method.md §start): the tilt scope's tip sits at the trocar here.
 Eigen::VectorXd authorsStartConfiguration();
 
 /// World height (m) of the tilt scope's optical centre x_{i+1} at authorsStartConfiguration() on the LBR Med 7
