@@ -211,8 +211,7 @@ Response ServoSession::initialiseRcm(const JointState& js) {
   }
   // The paper's protocol: the trocar is where the tip is now, λ = 1.
   s.p_trocar = s.kin.linkPose(s.link_optical).translation();
-  const control::Vector7d q = js.position;
-  if (!s.controller.initialise(q, 1.0)) return {false, Reason::InvalidJointState};
+  if (!s.controller.initialise(js.position, 1.0)) return {false, Reason::InvalidJointState};
   s.rcm_initialised = true;
   s.last_valid_q = js.position;
   s.now = js.time_s;
@@ -342,10 +341,12 @@ FrameAnalysis ServoSession::analyseFrame(const Frame& frame) {
   a.sequence = frame.sequence;
   a.time_s = frame.time_s;
   vision::ViewFeatures target;
+  Eigen::Matrix3d K_target = Eigen::Matrix3d::Identity();
   {
     std::lock_guard lock(s.mutex);
     if (s.state != SessionState::Servoing) return a;
     target = s.graph.view(s.path[static_cast<std::size_t>(s.path_index)]).features;
+    K_target = s.graph.view(s.path[static_cast<std::size_t>(s.path_index)]).K;  // K′_target of eq. (h_norm)
     a.generation = s.goal_generation;
     a.relevant = true;
   }
@@ -364,7 +365,7 @@ FrameAnalysis ServoSession::analyseFrame(const Frame& frame) {
   }
   Vector6d e_t = Vector6d::Zero();
   a.valid = a.processed_ok && h.ok() &&
-            control::homographyTaskError(h.G, K, e_t) == control::TaskStatus::Ok && e_t.allFinite();
+            control::homographyTaskError(h.G, K, K_target, e_t) == control::TaskStatus::Ok && e_t.allFinite();
   a.inliers = a.processed_ok ? h.inliers : 0;
   a.mpd_px = h.mpd_px;
   a.task_error = e_t;
