@@ -20,6 +20,7 @@ struct ScenarioOptions {
   bool no_figures = false;
   double latency_s = scenario::Options{}.vision_latency_s;
   bool quiet = false;
+  std::string robot;
 };
 
 int runScenario(const ScenarioOptions& o) {
@@ -35,6 +36,7 @@ int runScenario(const ScenarioOptions& o) {
   options.out_dir = o.out;
   options.write_figures = !o.no_figures;
   options.vision_latency_s = o.latency_s;
+  options.urdf_path = o.robot;
   if (!o.quiet) options.progress = [](const std::string& line) { std::fprintf(stderr, "%s\n", line.c_str()); };
 
   std::vector<scenario::Metrics> runs;
@@ -68,6 +70,10 @@ const Command scenario_command{
       app.add_option("--vision-latency", o->latency_s, "simulated image-to-task-error latency (s); frames arriving meanwhile are skipped")
           ->check(CLI::Range(0.0, 1.0))
           ->capture_default_str();
+      app.add_option("--robot", o->robot,
+                     "URDF of the arm carrying the tilt scope (default: the LBR Med 7, models/lbr_med7_r800_storz.urdf); "
+                     "the world and the controller are built from it, the start pose by robot::startConfiguration")
+          ->check(CLI::ExistingFile);
       app.add_flag("--no-figures", o->no_figures, "skip the PNG figures");
       app.add_flag("--quiet", o->quiet, "no progress lines");
       app.footer("Exit status: 0 when every scenario succeeded, 2 when one failed, 1 on an error.");

@@ -181,7 +181,7 @@ struct Simulation::Impl {
         camera_model(makeCameraModel(o)),
         optics(opticsConfig(o)) {
     if (options.urdf_path.empty()) options.urdf_path = robot::defaultUrdfPath();
-    if (options.q_initial.size() == 0) options.q_initial = robot::authorsStartConfiguration();
+    if (options.q_initial.size() == 0) options.q_initial = robot::startConfiguration(model, scope);
     if (options.q_initial.size() != model.nq()) throw SimError("q_initial has the wrong size");
     if (!(options.physics_rate_hz > 0) || !(options.camera_rate_hz > 0)) throw SimError("rates must be positive");
     dt = 1.0 / options.physics_rate_hz;

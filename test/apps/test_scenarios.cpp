@@ -48,6 +48,24 @@ TEST(Scenario, RepositionClockwiseConverges) {
   EXPECT_EQ(m.limit_violations, 0);
 }
 
+// Any serial arm: the 6-joint UR5e (square composite Jacobian, no null space) carrying the same tilt scope,
+// its world and start pose derived from its URDF, converges within the LBR's tolerances.
+TEST(Scenario, AnyToAnyOnTheSixJointUr5e) {
+  Options o = ciOptions();
+  o.urdf_path = std::string(PIVOT_TEST_MODELS_DIR) + "/ur5e_storz.urdf";
+  const Metrics m = run(Kind::AnyToAny, o);
+  print(m);
+  EXPECT_TRUE(m.success) << m.failure;
+  ASSERT_FALSE(m.samples.empty());
+  EXPECT_EQ(m.samples.front().q.size(), 6);
+  EXPECT_GE(m.path_length, 2);
+  EXPECT_LT(m.rcm_max_mm, 1.0);
+  EXPECT_GE(m.final_mpd_mean_px, 0.0);
+  EXPECT_LT(m.final_mpd_mean_px, 1.5);
+  EXPECT_LT(m.tip_deviation_mm, 1.0);
+  EXPECT_EQ(m.limit_violations, 0);
+}
+
 // Simulated time and seeds make a run repeatable to the bit: the same numbers on a slow and a fast machine.
 TEST(Scenario, SameSeedGivesTheSameRun) {
   Options o = ciOptions();

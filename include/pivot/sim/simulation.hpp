@@ -57,7 +57,7 @@ struct Options {
   // World.
   std::string urdf_path;             ///< empty: robot::defaultUrdfPath()
   std::string scope = "tilt";        ///< "tilt" (the paper's) or "straight"
-  Eigen::VectorXd q_initial;         ///< empty: robot::authorsStartConfiguration()
+  Eigen::VectorXd q_initial;         ///< empty: robot::startConfiguration() (the authors' q0 on the LBR)
   /// The trocar is where the scope tip is at q_initial (λ = 1, reference §7.3); the body-wall port and
   /// the phantom are placed around it.
   double physics_rate_hz = 1000.0;
