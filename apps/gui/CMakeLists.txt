@@ -1,21 +1,24 @@
-# The browser GUI behind `pivot gui`: the HTTP layer (pivot_gui_http) and the live system (pivot_gui:
-# simulator + servo session + threads). cpp-httplib: Debian's libcpp-httplib-dev, a compiled library with a
-# pkg-config file (its Cflags carry the CPPHTTPLIB_*_SUPPORT defines the library was built with; the header
-# must be compiled with the same ones).
+# The browser GUI behind `pivot gui`: the HTTP layer (pivot_gui_http: Boost.Beast on Asio, header-only
+# from Debian's libboost-dev), its client side for tests and `pivot gui-load` (pivot_gui_client), and the
+# live system (pivot_gui: simulator + servo session + threads).
 include(GNUInstallDirs)
 find_package(OpenCV REQUIRED COMPONENTS core imgcodecs)
-find_package(PkgConfig REQUIRED)
-pkg_check_modules(CPP_HTTPLIB REQUIRED IMPORTED_TARGET cpp-httplib)
+find_package(Boost 1.74 REQUIRED)
 
-add_library(pivot_gui_http STATIC http_server.cpp)
+add_library(pivot_gui_http STATIC http_server.cpp request_checks.cpp)
 target_include_directories(pivot_gui_http PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
-target_link_libraries(pivot_gui_http PUBLIC PkgConfig::CPP_HTTPLIB nlohmann_json::nlohmann_json Threads::Threads PRIVATE pivot_options)
+target_link_libraries(pivot_gui_http PUBLIC nlohmann_json::nlohmann_json Threads::Threads PRIVATE Boost::headers pivot_options)
 target_compile_definitions(pivot_gui_http PRIVATE PIVOT_WEB_SOURCE_DIR="${PROJECT_SOURCE_DIR}/web")
+
+# A small blocking HTTP/WebSocket client and the attack mixes of `pivot gui-load` (loopback only).
+add_library(pivot_gui_client STATIC http_client.cpp load_attacks.cpp)
+target_include_directories(pivot_gui_client PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
+target_link_libraries(pivot_gui_client PUBLIC nlohmann_json::nlohmann_json Threads::Threads PRIVATE Boost::headers pivot_options)
 
 add_library(pivot_gui STATIC live_system.cpp)
 target_link_libraries(pivot_gui PUBLIC pivot_gui_http pivot::servo pivot::sim ${OpenCV_LIBS} PRIVATE pivot_options)
 
-target_link_libraries(pivot PRIVATE pivot_gui)
+target_link_libraries(pivot PRIVATE pivot_gui pivot_gui_client)
 
 # The page and the npm files it loads (only the dist files of the packages it uses, never node_modules).
 install(FILES ${PROJECT_SOURCE_DIR}/web/index.html ${PROJECT_SOURCE_DIR}/web/app.js ${PROJECT_SOURCE_DIR}/web/style.css

@@ -1,16 +1,33 @@
-// The GUI's HTTP layer: authentication, Origin check, control lease, request validation, streams, page.
+// The GUI's HTTP layer on Boost.Beast: Host check, authentication, Origin check, control lease, request
+// validation, STOP fast path, MJPEG pumps, control WebSocket, page. See http_server.hpp for the guarantees.
+//
+// Threads: one network thread runs the io_context (accept, parse, write, STOP, WebSocket messages); a
+// worker pool runs every other backend call and posts the response back; one pump thread per stream
+// waits for frames and hands each to the viewers. The network thread never blocks.
 #include "http_server.hpp"
 
-#include <httplib.h>
+#include "request_checks.hpp"
+
+#include <boost/asio.hpp>
+#include <boost/beast/core.hpp>
+#include <boost/beast/http.hpp>
+#include <boost/beast/websocket.hpp>
 
 #include <algorithm>
+#include <atomic>
 #include <cmath>
+#include <condition_variable>
 #include <cstdlib>
+#include <deque>
 #include <filesystem>
 #include <fstream>
+#include <list>
+#include <map>
+#include <mutex>
 #include <random>
 #include <sstream>
 #include <stdexcept>
+#include <thread>
 
 #ifndef PIVOT_WEB_SOURCE_DIR
 #define PIVOT_WEB_SOURCE_DIR ""
@@ -18,7 +35,13 @@
 
 namespace pivot::gui {
 namespace fs = std::filesystem;
+namespace net = boost::asio;
+namespace beast = boost::beast;
+namespace http = beast::http;
+namespace websocket = beast::websocket;
+using tcp = net::ip::tcp;
 using nlohmann::json;
+using Clock = std::chrono::steady_clock;
 
 std::string webDirectory() {
   if (const char* env = std::getenv("PIVOT_WEB_DIR"); env && *env) return env;
@@ -49,37 +72,12 @@ std::string generateToken() {
 namespace {
 
 constexpr const char* kBoundary = "pivotframe";
-constexpr double kMaxLinear = 0.05;   // m/s: a twist beyond this is a malformed request, not a fast one
-constexpr double kMaxAngular = 0.5;   // rad/s
+constexpr std::size_t kHeaderLimit = 8 * 1024;
+constexpr std::size_t kBodyLimit = 64 * 1024;
+constexpr std::size_t kWsMessageLimit = 4 * 1024;
 
-bool constantTimeEquals(const std::string& a, const std::string& b) {
-  if (a.size() != b.size()) return false;
-  unsigned char diff = 0;
-  for (std::size_t i = 0; i < a.size(); ++i) diff |= static_cast<unsigned char>(a[i] ^ b[i]);
-  return diff == 0;
-}
-
-void sendJson(httplib::Response& response, int status, const json& body) {
-  response.status = status;
-  response.set_header("Cache-Control", "no-store");
-  response.set_content(body.dump(), "application/json");
-}
-
-void refuse(httplib::Response& response, int status, const std::string& code, const std::string& error) {
-  sendJson(response, status, {{"code", code}, {"error", error}});
-}
-
-bool validClientId(const std::string& id) {
-  return !id.empty() && id.size() <= 64 &&
-         std::all_of(id.begin(), id.end(), [](char c) { return std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_'; });
-}
-
-/// A field list check: every key of @p body must be in @p allowed.
-std::string unknownField(const json& body, std::initializer_list<const char*> allowed) {
-  for (const auto& [key, value] : body.items()) {
-    if (std::none_of(allowed.begin(), allowed.end(), [&](const char* a) { return key == a; })) return key;
-  }
-  return {};
+std::chrono::milliseconds millis(double seconds) {
+  return std::chrono::milliseconds(static_cast<long long>(std::llround(seconds * 1e3)));
 }
 
 std::optional<std::string> readFile(const fs::path& path) {
@@ -99,339 +97,843 @@ const char* mimeType(const std::string& extension) {
   return nullptr;
 }
 
-std::optional<Stream> streamByName(const std::string& name) {
+std::optional<Stream> streamByName(std::string_view name) {
   if (name == "endoscope") return Stream::Endoscope;
   if (name == "overview") return Stream::Overview;
   return std::nullopt;
 }
 
+/// A response before serialisation: status, content type, body, extra headers.
+struct Response {
+  int status = 200;
+  std::string content_type = "application/json";
+  std::string body;
+  std::vector<std::pair<std::string, std::string>> headers;
+};
+
+/// JSON text of @p value; bytes that are not UTF-8 (from a hostile header echoed in an error) are replaced.
+std::string dumpJson(const json& value) { return value.dump(-1, ' ', false, json::error_handler_t::replace); }
+
+Response jsonResponse(const Reply& reply) {
+  Response r;
+  r.status = reply.status;
+  r.body = dumpJson(reply.body);
+  r.headers.emplace_back("Cache-Control", "no-store");
+  return r;
+}
+Response refusal(int status, const std::string& code, const std::string& error) {
+  return jsonResponse(Reply::refused(status, code, error));
+}
+
+/// The parts of a request the handlers need, copied out of the parser (the worker pool gets its own).
+struct Request {
+  std::string method;
+  std::string path;
+  std::map<std::string, std::string> query;
+  std::string host, origin, authorization, content_type, lease;
+  std::string body;
+  bool upgrade = false;
+};
+
+Request describe(const http::request<http::string_body>& message) {
+  Request r;
+  r.method = std::string(message.method_string());
+  const std::string target(message.target());
+  const auto question = target.find('?');
+  r.path = target.substr(0, question);
+  if (question != std::string::npos) r.query = parseQuery(target.substr(question + 1));
+  r.host = std::string(message[http::field::host]);
+  r.origin = std::string(message[http::field::origin]);
+  r.authorization = std::string(message[http::field::authorization]);
+  r.content_type = std::string(message[http::field::content_type]);
+  r.lease = std::string(message["X-Pivot-Lease"]);
+  r.upgrade = websocket::is_upgrade(message);
+  return r;
+}
+
 }  // namespace
 
-GuiServer::GuiServer(Backend& backend, ServerOptions options) : backend_(backend), options_(std::move(options)) {
-  if (!isLoopback(options_.bind) && options_.token.empty()) {
-    throw std::invalid_argument("binding " + options_.bind + " (not loopback) requires a token");
+// ---------------------------------------------------------------------------------------------------------
+struct GuiServer::Impl {
+  class HttpSession;
+  class WsSession;
+
+  Impl(Backend& b, ServerOptions o) : backend(b), options(std::move(o)), workers(static_cast<std::size_t>(options.worker_threads)) {}
+
+  Backend& backend;
+  ServerOptions options;
+  int port = -1;
+  std::atomic<bool> stopping{false};
+  std::atomic<bool> serving{false};
+  std::atomic<int> viewers{0};
+  std::atomic<int> connections{0};
+  std::atomic<int> pending_jobs{0};
+  /// Incremented by every STOP before Backend::stop(): a motion request that waited for a worker and
+  /// sees another value than when it was parsed is not applied (STOP wins over what was queued).
+  std::atomic<std::uint64_t> stop_epoch{0};
+
+  std::mutex lease_mutex;
+  std::string lease_secret;
+  Clock::time_point lease_seen{};
+
+  std::mutex address_mutex;
+  std::map<std::string, int> per_address;
+
+  std::mutex pump_mutex;
+  std::condition_variable pump_wake;
+  std::array<std::vector<std::shared_ptr<HttpSession>>, 2> subscribers;  // held here: a stream has no pending read
+  std::array<std::shared_ptr<const EncodedFrame>, 2> latest;
+  std::vector<std::thread> pumps;
+
+  net::thread_pool workers;
+  std::thread network_thread;
+  // Declared last: destroyed first, with the sessions its pending handlers hold (which use the above).
+  net::io_context ioc{1};
+  tcp::acceptor acceptor{ioc};
+  std::list<std::weak_ptr<HttpSession>> sessions;  // network thread only; oldest first
+
+  // ---- checks ----
+  bool hostAllowed(const std::string& host) const { return gui::hostAllowed(host, options.bind); }
+  bool authorised(const Request& r) const {
+    if (options.token.empty()) return true;
+    if (r.authorization.rfind("Bearer ", 0) == 0 && constantTimeEquals(r.authorization.substr(7), options.token)) return true;
+    // <img>, EventSource and WebSocket cannot set headers: GETs also accept ?token=.
+    const auto it = r.query.find("token");
+    return r.method == "GET" && it != r.query.end() && constantTimeEquals(it->second, options.token);
   }
-  if (options_.web_dir.empty()) options_.web_dir = webDirectory();
+  static bool sameOrigin(const Request& r) {
+    // Browsers send Origin on every cross-origin request, on same-origin POSTs and on WebSockets; scripts
+    // (curl, tests) send none. A present Origin must name this server as the browser reached it.
+    if (r.origin.empty()) return true;
+    return !r.host.empty() && (r.origin == "http://" + r.host || r.origin == "https://" + r.host);
+  }
+
+  // ---- the lease: a secret issued at claim ----
+  bool leaseExpired(Clock::time_point now) const {
+    return lease_secret.empty() || now - lease_seen > std::chrono::duration<double>(options.control_lease_s);
+  }
+  /// Whether @p presented is the live lease; refreshes it when it is.
+  bool holdsLease(const std::string& presented) {
+    if (presented.empty()) return false;
+    const auto now = Clock::now();
+    std::lock_guard lock(lease_mutex);
+    if (leaseExpired(now) || !constantTimeEquals(presented, lease_secret)) return false;
+    lease_seen = now;
+    return true;
+  }
+  /// The live lease for @p presented (refreshed), a new one when none is held, or empty (held by another).
+  std::string claim(const std::string& presented) {
+    const auto now = Clock::now();
+    std::lock_guard lock(lease_mutex);
+    if (!leaseExpired(now)) {
+      if (presented.empty() || !constantTimeEquals(presented, lease_secret)) return {};
+    } else {
+      lease_secret = generateToken();
+    }
+    lease_seen = now;
+    return lease_secret;
+  }
+  void release(const std::string& presented) {
+    std::lock_guard lock(lease_mutex);
+    if (!presented.empty() && constantTimeEquals(presented, lease_secret)) lease_secret.clear();
+  }
+  json controlJson(const std::string& presented) {
+    const bool you = holdsLease(presented);
+    std::lock_guard lock(lease_mutex);
+    return {{"held", !leaseExpired(Clock::now())}, {"you", you}};
+  }
+
+  /// STOP: on the calling (network) thread, at once.
+  Reply stopNow() {
+    ++stop_epoch;
+    return backend.stop();
+  }
+  /// A motion request parsed at @p epoch: applied unless a STOP came in between (then it is refused, and
+  /// a STOP that overlapped the call is repeated so that it has the last word).
+  template <class Call>
+  Reply motion(std::uint64_t epoch, Call call) {
+    if (stop_epoch.load() != epoch) return Reply::refused(409, "stopped", "a STOP arrived while this request waited; not applied");
+    Reply reply = call();
+    if (stop_epoch.load() != epoch) backend.stop();
+    return reply;
+  }
+
+  // ---- routing (worker threads) ----
+  Response handle(const Request& r, std::uint64_t epoch);
+  Response handleApiPost(const Request& r, const json& body, std::uint64_t epoch);
+  Response serveFile(const fs::path& path) const;
+  Response servePage(const Request& r) const;
+
+  // ---- connections (network thread) ----
+  void doAccept();
+  /// Registers a new connection's address; returns whether it is within the per-address cap.
+  bool admit(const std::string& address) {
+    std::lock_guard lock(address_mutex);
+    return ++per_address[address] <= options.max_connections_per_address;
+  }
+  void leave(const std::string& address) {
+    std::lock_guard lock(address_mutex);
+    if (auto it = per_address.find(address); it != per_address.end() && --it->second <= 0) per_address.erase(it);
+  }
+  void makeRoom();
+
+  // ---- streams ----
+  void subscribe(Stream stream, const std::shared_ptr<HttpSession>& session) {
+    std::lock_guard lock(pump_mutex);
+    subscribers[static_cast<int>(stream)].push_back(session);
+    pump_wake.notify_all();
+  }
+  void pumpLoop(Stream stream);
+  std::shared_ptr<const EncodedFrame> latestFrame(Stream stream) {
+    std::lock_guard lock(pump_mutex);
+    return latest[static_cast<int>(stream)];
+  }
+};
+
+// ---------------------------------------------------------------------------------------------------------
+// One HTTP connection: header with a deadline, STOP inline, the rest on the worker pool, keep-alive;
+// or an MJPEG stream; or the hand-over to a WebSocket.
+class GuiServer::Impl::HttpSession : public std::enable_shared_from_this<HttpSession> {
+ public:
+  HttpSession(Impl& server, tcp::socket socket, std::string address, bool restricted)
+      : server_(server), stream_(std::move(socket)), address_(std::move(address)), restricted_(restricted) {
+    ++server_.connections;
+  }
+  ~HttpSession() {
+    if (streaming_) --server_.viewers;
+    if (counted_) {
+      server_.leave(address_);
+      --server_.connections;
+    }
+  }
+  void start() { readRequest(server_.options.request_timeout_s); }
+  /// Waiting for (the rest of) a request header: what the global cap may drop.
+  bool evictable() const { return reading_header_; }
+  bool closed() const { return closed_.load(); }
+  void close() {
+    closed_ = true;
+    beast::error_code ec;
+    stream_.socket().shutdown(tcp::socket::shutdown_both, ec);
+    stream_.socket().close(ec);
+  }
+  void pushFrame(const std::shared_ptr<const EncodedFrame>& frame);
+  /// The socket moves to a WebSocket session; this session stops counting the connection.
+  tcp::socket releaseSocket() {
+    counted_ = false;
+    return stream_.release_socket();
+  }
+  const std::string& address() const { return address_; }
+
+ private:
+  void readRequest(double deadline_s) {
+    parser_.emplace();
+    parser_->header_limit(kHeaderLimit);
+    parser_->body_limit(kBodyLimit);
+    reading_header_ = true;
+    // One deadline for the whole request: header and body. Bytes do not renew it.
+    deadline_ = Clock::now() + millis(restricted_ ? server_.options.restricted_timeout_s : deadline_s);
+    stream_.expires_at(deadline_);
+    http::async_read_header(stream_, buffer_, *parser_,
+                            [self = shared_from_this()](beast::error_code ec, std::size_t) { self->onHeader(ec); });
+  }
+  void onHeader(beast::error_code ec);
+  void onBody(beast::error_code ec);
+  void dispatch();
+  void send(Response response, bool keep_alive);
+  void startStream(Stream stream);
+  void readError(beast::error_code ec) {
+    reading_header_ = false;
+    if (ec == http::error::header_limit) return send(refusal(431, "header_too_large", "request header over 8 KiB"), false);
+    if (ec == http::error::body_limit) return send(refusal(413, "body_too_large", "request body over 64 KiB"), false);
+    if (ec == beast::error::timeout || ec == http::error::end_of_stream || ec == net::error::eof ||
+        ec == net::error::connection_reset || ec == net::error::operation_aborted || ec == net::error::bad_descriptor) {
+      return close();
+    }
+    send(refusal(400, "bad_request", "malformed HTTP request: " + ec.message()), false);
+  }
+
+  Impl& server_;
+  beast::tcp_stream stream_;
+  beast::flat_buffer buffer_;
+  std::optional<http::request_parser<http::string_body>> parser_;
+  std::string address_;
+  bool restricted_;
+  bool counted_ = true;
+  bool reading_header_ = false;
+  bool streaming_ = false;
+  bool frame_in_flight_ = false;
+  std::atomic<bool> closed_{false};
+  Clock::time_point deadline_{};
+  Request request_;
+  std::uint64_t epoch_ = 0;
+  std::shared_ptr<http::response<http::string_body>> response_;
+};
+
+// ---------------------------------------------------------------------------------------------------------
+// The page's control WebSocket: twists, STOP and the dead-man heartbeat. Its loss (closed, or silent for
+// heartbeat_timeout_s) stops motion once it has carried the lease.
+class GuiServer::Impl::WsSession : public std::enable_shared_from_this<WsSession> {
+ public:
+  WsSession(Impl& server, tcp::socket socket, std::string address)
+      : server_(server), ws_(std::move(socket)), watchdog_(server.ioc), address_(std::move(address)) {
+    ++server_.connections;
+    server_.admit(address_);
+  }
+  ~WsSession() {
+    server_.leave(address_);
+    --server_.connections;
+  }
+  void start(http::request<http::string_body> request) {
+    beast::get_lowest_layer(ws_).expires_never();
+    websocket::stream_base::timeout timeouts{};
+    timeouts.handshake_timeout = std::chrono::seconds(5);
+    timeouts.idle_timeout = std::chrono::seconds(10);
+    timeouts.keep_alive_pings = true;
+    ws_.set_option(timeouts);
+    ws_.read_message_max(kWsMessageLimit);
+    ws_.async_accept(request, [self = shared_from_this()](beast::error_code ec) {
+      if (ec) return;
+      self->read();
+      self->watch();
+    });
+  }
+
+ private:
+  void read() {
+    ws_.async_read(buffer_, [self = shared_from_this()](beast::error_code ec, std::size_t) {
+      if (ec) return self->lost("connection closed");
+      const std::string text = beast::buffers_to_string(self->buffer_.data());
+      self->buffer_.consume(self->buffer_.size());
+      self->onMessage(text);
+      self->read();
+    });
+  }
+  void watch() {
+    watchdog_.expires_after(std::chrono::milliseconds(50));
+    watchdog_.async_wait([self = shared_from_this()](beast::error_code ec) {
+      if (ec || self->closed_) return;
+      if (self->controlling_ && Clock::now() - self->last_heard_ > millis(self->server_.options.heartbeat_timeout_s)) {
+        self->controlling_ = false;
+        self->server_.stopNow();
+        self->post({{"type", "stopped"}, {"reason", "heartbeat_lost"}});
+      }
+      self->watch();
+    });
+  }
+  void lost(const char*) {
+    closed_ = true;
+    watchdog_.cancel();
+    if (controlling_) server_.stopNow();  // the dead man's switch
+    controlling_ = false;
+  }
+  void onMessage(const std::string& text);
+  void post(json message) {
+    outbox_.push_back(dumpJson(message));
+    if (outbox_.size() > 64) outbox_.pop_front();  // a reader that does not read loses old replies
+    if (!writing_) writeNext();
+  }
+  void writeNext() {
+    if (outbox_.empty() || closed_) {
+      writing_ = false;
+      return;
+    }
+    writing_ = true;
+    current_ = std::move(outbox_.front());
+    outbox_.pop_front();
+    ws_.text(true);
+    ws_.async_write(net::buffer(current_), [self = shared_from_this()](beast::error_code ec, std::size_t) {
+      if (ec) {
+        self->writing_ = false;
+        return;
+      }
+      self->writeNext();
+    });
+  }
+
+  Impl& server_;
+  websocket::stream<beast::tcp_stream> ws_;
+  net::steady_timer watchdog_;
+  beast::flat_buffer buffer_;
+  std::string address_;
+  std::deque<std::string> outbox_;
+  std::string current_;
+  bool writing_ = false;
+  bool closed_ = false;
+  bool controlling_ = false;
+  Clock::time_point last_heard_{};
+};
+
+void GuiServer::Impl::WsSession::onMessage(const std::string& text) {
+  const json message = json::parse(text, nullptr, false);
+  if (message.is_discarded() || !message.is_object() || !message.contains("type") || !message["type"].is_string()) {
+    // A malformed message on the control socket still counts as the operator's "stop": no. It is refused;
+    // motion is unaffected (the dead-man timer keeps running).
+    return post({{"type", "error"}, {"code", "bad_message"}, {"error", "expected a JSON object with a string \"type\""}});
+  }
+  const std::string type = message["type"].get<std::string>();
+  if (type == "stop") {
+    const Reply reply = server_.stopNow();
+    return post({{"type", "stopped"}, {"reason", "operator"}, {"body", reply.body}});
+  }
+  const std::string lease = message.contains("lease") && message["lease"].is_string() ? message["lease"].get<std::string>() : "";
+  const bool holder = server_.holdsLease(lease);
+  if (holder) {
+    controlling_ = true;
+    last_heard_ = Clock::now();
+  }
+  if (type == "heartbeat") {
+    if (!holder) post({{"type", "error"}, {"code", "not_controlling"}, {"error", "heartbeat without the live lease"}});
+    return;
+  }
+  const json id = message.contains("id") ? message["id"] : json();
+  if (type == "twist") {
+    if (!holder) {
+      return post({{"type", "reply"}, {"id", id}, {"status", 409}, {"body", Reply::refused(409, "not_controlling", "another client is controlling; this one is view-only").body}});
+    }
+    std::array<double, 6> twist{};
+    if (const auto error = parseTwist(message, {"type", "twist", "lease", "id"}, twist)) {
+      return post({{"type", "reply"}, {"id", id}, {"status", 400}, {"body", error->body}});
+    }
+    if (server_.pending_jobs.load() >= server_.options.max_pending_jobs) {
+      return post({{"type", "reply"}, {"id", id}, {"status", 503}, {"body", Reply::refused(503, "busy", "server busy").body}});
+    }
+    ++server_.pending_jobs;
+    const std::uint64_t epoch = server_.stop_epoch.load();
+    net::post(server_.workers, [self = shared_from_this(), twist, epoch, id] {
+      const Reply reply = self->server_.motion(epoch, [&] { return self->server_.backend.twist(twist); });
+      --self->server_.pending_jobs;
+      net::post(self->server_.ioc, [self, reply, id] {
+        self->post({{"type", "reply"}, {"id", id}, {"status", reply.status}, {"body", reply.body}});
+      });
+    });
+    return;
+  }
+  post({{"type", "error"}, {"code", "unknown_type"}, {"error", "message types: stop, heartbeat, twist"}});
+}
+
+// ---------------------------------------------------------------------------------------------------------
+void GuiServer::Impl::HttpSession::onHeader(beast::error_code ec) {
+  if (ec) return readError(ec);
+  reading_header_ = false;
+  const auto& message = parser_->get();
+  request_ = describe(message);
+  const bool has_body = !parser_->is_done();
+
+  // Host first: a DNS-rebinding page names another host.
+  if (!server_.hostAllowed(request_.host)) {
+    return send(refusal(403, "host", "Host '" + request_.host + "' is not this server (use its address or localhost)"), false);
+  }
+  // STOP: at once, on this thread, whatever the body (not read), content type or connection count.
+  if (request_.method == "POST" && request_.path == "/api/stop") {
+    if (!server_.authorised(request_)) return send(refusal(401, "unauthorised", "missing or wrong token"), !has_body);
+    if (!Impl::sameOrigin(request_)) return send(refusal(403, "origin", "cross-origin control request refused"), !has_body);
+    Reply reply = server_.stopNow();
+    if (has_body) reply.body["note"] = "the body of a STOP is ignored";
+    return send(jsonResponse(reply), !has_body && message.keep_alive() && !restricted_);
+  }
+  if (restricted_) {
+    return send(refusal(503, "too_many_connections", "too many connections from this address (only STOP is served)"), false);
+  }
+  if (request_.upgrade && request_.path == "/api/ws") {
+    if (!server_.authorised(request_)) return send(refusal(401, "unauthorised", "missing or wrong token"), false);
+    if (!Impl::sameOrigin(request_)) return send(refusal(403, "origin", "cross-origin WebSocket refused"), false);
+    auto ws = std::make_shared<WsSession>(server_, releaseSocket(), address_);
+    ws->start(parser_->release());
+    return;
+  }
+  if (has_body) {
+    stream_.expires_at(deadline_);  // the same deadline as the header's
+    http::async_read(stream_, buffer_, *parser_,
+                     [self = shared_from_this()](beast::error_code e, std::size_t) { self->onBody(e); });
+    return;
+  }
+  dispatch();
+}
+
+void GuiServer::Impl::HttpSession::onBody(beast::error_code ec) {
+  if (ec) return readError(ec);
+  request_.body = parser_->get().body();
+  dispatch();
+}
+
+void GuiServer::Impl::HttpSession::dispatch() {
+  const bool keep_alive = parser_->get().keep_alive();
+  // MJPEG streams: the pump pushes frames; nothing waits on a worker.
+  if (request_.method == "GET" && request_.path.rfind("/api/stream/", 0) == 0) {
+    if (!server_.authorised(request_)) return send(refusal(401, "unauthorised", "missing or wrong token"), keep_alive);
+    const std::string name = request_.path.substr(12);
+    const auto dot = name.rfind(".mjpg");
+    const auto stream = dot != std::string::npos && dot + 5 == name.size() ? streamByName(name.substr(0, dot)) : std::nullopt;
+    if (!stream) return send(refusal(404, "unknown_stream", "streams: endoscope, overview"), keep_alive);
+    return startStream(*stream);
+  }
+  if (server_.pending_jobs.load() >= server_.options.max_pending_jobs) {
+    return send(refusal(503, "busy", "server busy, try again"), false);
+  }
+  ++server_.pending_jobs;
+  epoch_ = server_.stop_epoch.load();
+  net::post(server_.workers, [self = shared_from_this(), keep_alive] {
+    Response response = self->server_.handle(self->request_, self->epoch_);
+    --self->server_.pending_jobs;
+    net::post(self->server_.ioc, [self, response = std::move(response), keep_alive]() mutable {
+      self->send(std::move(response), keep_alive);
+    });
+  });
+}
+
+void GuiServer::Impl::HttpSession::send(Response response, bool keep_alive) {
+  if (server_.stopping) return close();
+  auto message = std::make_shared<http::response<http::string_body>>(static_cast<http::status>(response.status), 11);
+  message->set(http::field::content_type, response.content_type);
+  message->set("X-Content-Type-Options", "nosniff");
+  for (const auto& [name, value] : response.headers) message->set(name, value);
+  message->body() = std::move(response.body);
+  message->keep_alive(keep_alive);
+  message->prepare_payload();
+  response_ = message;
+  stream_.expires_after(millis(server_.options.write_timeout_s));
+  http::async_write(stream_, *message, [self = shared_from_this(), keep_alive](beast::error_code ec, std::size_t) {
+    self->response_.reset();
+    if (ec || !keep_alive) {
+      beast::error_code ignored;
+      self->stream_.socket().shutdown(tcp::socket::shutdown_send, ignored);
+      return;
+    }
+    self->readRequest(self->server_.options.idle_timeout_s);
+  });
+}
+
+void GuiServer::Impl::HttpSession::startStream(Stream stream) {
+  streaming_ = true;
+  ++server_.viewers;
+  auto header = std::make_shared<std::string>(
+      std::string("HTTP/1.1 200 OK\r\nContent-Type: multipart/x-mixed-replace; boundary=") + kBoundary +
+      "\r\nCache-Control: no-store\r\nX-Content-Type-Options: nosniff\r\nConnection: close\r\n\r\n");
+  frame_in_flight_ = true;
+  stream_.expires_after(millis(server_.options.write_timeout_s));
+  net::async_write(stream_, net::buffer(*header), [self = shared_from_this(), header, stream](beast::error_code ec, std::size_t) {
+    self->frame_in_flight_ = false;
+    if (ec) return self->close();
+    self->server_.subscribe(stream, self);
+  });
+}
+
+void GuiServer::Impl::HttpSession::pushFrame(const std::shared_ptr<const EncodedFrame>& frame) {
+  if (frame_in_flight_ || server_.stopping) return;  // a slow viewer skips frames
+  frame_in_flight_ = true;
+  auto part = std::make_shared<std::string>(std::string("--") + kBoundary + "\r\nContent-Type: image/jpeg\r\nContent-Length: " +
+                                            std::to_string(frame->jpeg.size()) + "\r\nX-Frame-Sequence: " +
+                                            std::to_string(frame->sequence) + "\r\n\r\n");
+  const std::array<net::const_buffer, 3> buffers{net::buffer(*part), net::buffer(frame->jpeg), net::buffer("\r\n", 2)};
+  stream_.expires_after(millis(server_.options.write_timeout_s));
+  net::async_write(stream_, buffers, [self = shared_from_this(), part, frame](beast::error_code ec, std::size_t) {
+    self->frame_in_flight_ = false;
+    if (ec) self->close();
+  });
+}
+
+// ---------------------------------------------------------------------------------------------------------
+void GuiServer::Impl::doAccept() {
+  acceptor.async_accept([this](beast::error_code ec, tcp::socket socket) {
+    if (stopping) return;
+    if (ec) {
+      // Out of file descriptors and the like: make room, then accept again shortly.
+      makeRoom();
+      auto timer = std::make_shared<net::steady_timer>(ioc, std::chrono::milliseconds(20));
+      timer->async_wait([this, timer](beast::error_code) { if (!stopping) doAccept(); });
+      return;
+    }
+    beast::error_code address_ec;
+    const std::string address = socket.remote_endpoint(address_ec).address().to_string();
+    sessions.remove_if([](const std::weak_ptr<HttpSession>& w) { return w.expired(); });
+    if (connections.load() >= options.max_connections) makeRoom();
+    const bool within_cap = admit(address);
+    auto session = std::make_shared<HttpSession>(*this, std::move(socket), address, !within_cap);
+    sessions.push_back(session);
+    session->start();
+    doAccept();
+  });
+}
+
+void GuiServer::Impl::makeRoom() {
+  for (auto it = sessions.begin(); it != sessions.end(); ++it) {
+    if (auto session = it->lock(); session && session->evictable()) {
+      session->close();  // its pending read ends with an error and the session goes
+      sessions.erase(it);
+      return;
+    }
+  }
+}
+
+void GuiServer::Impl::pumpLoop(Stream stream) {
+  const int index = static_cast<int>(stream);
+  std::uint64_t last = 0;
+  while (!stopping) {
+    const auto frame = backend.nextFrame(stream, last, std::chrono::milliseconds(200));
+    if (stopping) break;
+    if (!frame) continue;
+    last = frame->sequence;
+    std::vector<std::weak_ptr<HttpSession>> targets;
+    {
+      std::lock_guard lock(pump_mutex);
+      latest[index] = frame;
+      auto& list = subscribers[index];
+      list.erase(std::remove_if(list.begin(), list.end(), [](const auto& s) { return s->closed(); }), list.end());
+      targets.assign(list.begin(), list.end());
+    }
+    for (auto& target : targets) {
+      net::post(ioc, [target, frame] {
+        if (auto session = target.lock()) session->pushFrame(frame);
+      });
+    }
+  }
+}
+
+// ---------------------------------------------------------------------------------------------------------
+// Routing: worker threads. Order: (Host and STOP were done on the network thread) method → token →
+// Origin → body form → lease → handler.
+Response GuiServer::Impl::handle(const Request& r, std::uint64_t epoch) {
+  const bool api = r.path.rfind("/api/", 0) == 0;
+  if (r.method != "GET" && r.method != "POST") return refusal(405, "method", r.method + " is not supported");
+  if (!api) {
+    if (r.method != "GET") return refusal(404, "not_found", "not found");
+    return servePage(r);
+  }
+  if (!authorised(r)) {
+    Response response = refusal(401, "unauthorised", "missing or wrong token");
+    response.headers.emplace_back("WWW-Authenticate", "Bearer realm=\"pivot\"");
+    return response;
+  }
+  if (r.method == "GET") {
+    if (r.path == "/api/state") {
+      json state = backend.state();
+      state["control"] = controlJson(r.lease);
+      state["viewers"] = viewers.load();
+      state["connections"] = connections.load();
+      return jsonResponse(Reply::ok(std::move(state)));
+    }
+    if (!r.lease.empty()) holdsLease(r.lease);  // any read with the lease keeps it
+    if (r.path == "/api/graph") return jsonResponse(Reply::ok(backend.graph()));
+    if (r.path == "/api/sim") return jsonResponse(Reply::ok(backend.simInfo()));
+    if (r.path.rfind("/api/views/", 0) == 0) {
+      const auto id = parseViewId(r.path.substr(11));
+      const auto png = id ? backend.viewPng(*id) : std::nullopt;
+      if (!png) return refusal(404, "unknown_vertex", "no view with this id");
+      return {200, "image/png", *png, {{"Cache-Control", "no-store"}}};
+    }
+    if (r.path.rfind("/api/frame/", 0) == 0) {
+      const std::string name = r.path.substr(11);
+      const auto dot = name.rfind(".jpg");
+      const auto stream = dot != std::string::npos && dot + 4 == name.size() ? streamByName(name.substr(0, dot)) : std::nullopt;
+      if (!stream) return refusal(404, "unknown_stream", "streams: endoscope, overview");
+      auto frame = latestFrame(*stream);
+      if (!frame) frame = backend.nextFrame(*stream, 0, std::chrono::milliseconds(2000));
+      if (!frame) return refusal(503, "no_frame", "no frame yet");
+      return {200, "image/jpeg", frame->jpeg, {{"Cache-Control", "no-store"}, {"X-Frame-Sequence", std::to_string(frame->sequence)}}};
+    }
+    return refusal(404, "unknown_request", "no such API request: GET " + r.path);
+  }
+  // POST: the Origin, then the body's form.
+  if (!sameOrigin(r)) return refusal(403, "origin", "cross-origin control request refused");
+  json body = json::object();
+  if (!r.body.empty()) {
+    if (r.content_type.rfind("application/json", 0) != 0) return refusal(415, "content_type", "the body must be application/json");
+    body = json::parse(r.body, nullptr, /*allow_exceptions=*/false);
+    if (body.is_discarded()) return refusal(400, "bad_json", "the body is not valid JSON");
+    if (!body.is_object()) return refusal(400, "bad_json", "the body must be a JSON object");
+  }
+  return handleApiPost(r, body, epoch);
+}
+
+Response GuiServer::Impl::handleApiPost(const Request& r, const json& body, std::uint64_t epoch) {
+  const std::string& p = r.path;
+  const bool known = p == "/api/control/claim" || p == "/api/control/release" || p == "/api/twist" || p == "/api/capture" ||
+                     p == "/api/execute" || p == "/api/clear_fault" || p == "/api/graph/save" || p == "/api/graph/load" ||
+                     p == "/api/sim/instrument" || p == "/api/sim/phantom";
+  if (!known) return refusal(404, "unknown_request", "no such API request: POST " + p);
+  auto fields = [&](std::initializer_list<const char*> allowed) -> std::optional<Response> {
+    if (const auto key = unknownField(body, allowed); !key.empty()) return refusal(400, "unknown_field", "unknown field '" + key + "'");
+    return std::nullopt;
+  };
+  if (p == "/api/control/claim") {
+    if (auto bad = fields({})) return *bad;
+    const std::string lease = claim(r.lease);
+    if (lease.empty()) return refusal(409, "not_controlling", "another client is controlling; this one is view-only");
+    return jsonResponse(Reply::ok({{"lease", lease}, {"lease_s", options.control_lease_s}, {"control", {{"held", true}, {"you", true}}}}));
+  }
+  // Everything else: the lease holder only.
+  if (!holdsLease(r.lease)) {
+    return refusal(409, "not_controlling",
+                   r.lease.empty() ? "claim control first (POST /api/control/claim, then send X-Pivot-Lease)"
+                                   : "another client is controlling; this one is view-only");
+  }
+  if (p == "/api/control/release") {
+    release(r.lease);
+    return jsonResponse(Reply::ok());
+  }
+  if (p == "/api/twist") {
+    std::array<double, 6> twist{};
+    if (const auto error = parseTwist(body, {"twist"}, twist)) return jsonResponse(*error);
+    return jsonResponse(motion(epoch, [&] { return backend.twist(twist); }));
+  }
+  if (p == "/api/execute") {
+    if (auto bad = fields({"target"})) return *bad;
+    const auto it = body.find("target");
+    if (it == body.end() || !it->is_number_integer()) return refusal(400, "bad_target", "target must be an integer vertex id");
+    const auto target = integerIn(*it, 0, kMaxVertexId);
+    if (!target) return refusal(404, "unknown_vertex", "no view with this id");
+    return jsonResponse(motion(epoch, [&] { return backend.execute(static_cast<int>(*target)); }));
+  }
+  if (p == "/api/sim/instrument") {
+    if (auto bad = fields({"index", "action"})) return *bad;
+    const auto index = body.find("index");
+    const auto action = body.find("action");
+    if (index == body.end() || !index->is_number_integer() || action == body.end() || !action->is_string()) {
+      return refusal(400, "bad_request", "expected {\"index\": 0|1, \"action\": \"insert\"|\"retract\"|\"move\"|\"hold\"}");
+    }
+    const auto i = integerIn(*index, 0, kMaxInstrumentIndex);
+    if (!i) return refusal(400, "bad_request", "index out of range (0…" + std::to_string(kMaxInstrumentIndex) + ")");
+    return jsonResponse(backend.simInstrument(static_cast<int>(*i), action->get<std::string>()));
+  }
+  if (p == "/api/sim/phantom") {
+    if (auto bad = fields({"action"})) return *bad;
+    const auto action = body.find("action");
+    if (action == body.end() || !action->is_string()) return refusal(400, "bad_request", "expected {\"action\": \"cw\"|\"ccw\"|\"tilt\"|\"reset\"}");
+    return jsonResponse(backend.simPhantom(action->get<std::string>()));
+  }
+  if (auto bad = fields({})) return *bad;
+  if (p == "/api/capture") return jsonResponse(backend.capture());
+  if (p == "/api/clear_fault") return jsonResponse(backend.clearFault());
+  if (p == "/api/graph/save") return jsonResponse(backend.saveGraph());
+  return jsonResponse(backend.loadGraph());  // /api/graph/load
+}
+
+Response GuiServer::Impl::serveFile(const fs::path& path) const {
+  const char* type = mimeType(path.extension().string());
+  const auto content = type ? readFile(path) : std::nullopt;
+  if (!content) return refusal(404, "not_found", "not found");
+  return {200, type, *content,
+          {{"Content-Security-Policy",
+            "default-src 'self'; img-src 'self' data: blob:; style-src 'self' 'unsafe-inline'; "
+            "frame-ancestors 'none'; base-uri 'none'; form-action 'none'"},
+           {"Cache-Control", "no-cache"}}};
+}
+
+Response GuiServer::Impl::servePage(const Request& r) const {
+  // Top-level files of web/, and the npm packages the page uses under /vendor/ (names checked, no paths).
+  const fs::path web = options.web_dir;
+  if (r.path == "/") return serveFile(web / "index.html");
+  const std::string name = r.path.substr(1);
+  if (isPlainFileName(name)) return serveFile(web / name);
+  const std::string vendor = "/vendor/uplot/";
+  if (r.path.rfind(vendor, 0) == 0) {
+    const std::string file = r.path.substr(vendor.size());
+    if (!isPlainFileName(file)) return refusal(404, "not_found", "not found");
+    const std::string ext = fs::path(file).extension().string();
+    if (ext != ".js" && ext != ".css") return refusal(404, "not_found", "not found");
+    std::error_code ec;
+    const fs::path installed = web / "vendor" / "uplot" / file;  // `cmake --install` copies the dist files here
+    return serveFile(fs::is_regular_file(installed, ec) ? installed : web / "node_modules" / "uplot" / "dist" / file);
+  }
+  return refusal(404, "not_found", "not found");
+}
+
+// ---------------------------------------------------------------------------------------------------------
+GuiServer::GuiServer(Backend& backend, ServerOptions options) {
+  if (!isLoopback(options.bind) && options.token.empty()) {
+    throw std::invalid_argument("binding " + options.bind + " (not loopback) requires a token");
+  }
+  if (options.web_dir.empty()) options.web_dir = webDirectory();
   std::error_code ec;
-  if (!fs::is_regular_file(fs::path(options_.web_dir) / "index.html", ec)) {
-    throw std::invalid_argument("no index.html in the web directory '" + options_.web_dir +
-                                "' (set PIVOT_WEB_DIR or --web)");
+  if (!fs::is_regular_file(fs::path(options.web_dir) / "index.html", ec)) {
+    throw std::invalid_argument("no index.html in the web directory '" + options.web_dir + "' (set PIVOT_WEB_DIR or --web)");
   }
-  server_ = std::make_unique<httplib::Server>();
-  const int threads = options_.worker_threads;
-  server_->new_task_queue = [threads] { return new httplib::ThreadPool(static_cast<std::size_t>(threads)); };
-  server_->set_payload_max_length(64 * 1024);
-  server_->set_read_timeout(5, 0);
-  server_->set_write_timeout(2, 0);
-  routes();
+  auto positive = [](double v) { return std::isfinite(v) && v > 0.0 && v <= 3600.0; };
+  if (!positive(options.control_lease_s) || !positive(options.request_timeout_s) || !positive(options.restricted_timeout_s) ||
+      !positive(options.write_timeout_s) || !positive(options.idle_timeout_s) || !positive(options.heartbeat_timeout_s)) {
+    throw std::invalid_argument("server timeouts must be finite, positive and at most an hour");
+  }
+  if (options.max_connections_per_address < 1 || options.max_connections < 1 || options.worker_threads < 1 ||
+      options.worker_threads > 64 || options.max_pending_jobs < 1) {
+    throw std::invalid_argument("server limits must be positive (worker threads at most 64)");
+  }
+  if (options.port < 0 || options.port > 65535) throw std::invalid_argument("port must be in 0…65535");
+  impl_ = std::make_unique<Impl>(backend, std::move(options));
 }
 
 GuiServer::~GuiServer() { stop(); }
 
-void GuiServer::start() {
-  if (thread_.joinable()) return;
-  port_ = options_.port == 0 ? server_->bind_to_any_port(options_.bind)
-                             : (server_->bind_to_port(options_.bind, options_.port) ? options_.port : -1);
-  if (port_ <= 0) {
-    throw std::runtime_error("cannot listen on " + options_.bind + ":" + std::to_string(options_.port));
+void GuiServer::listen() {
+  Impl& s = *impl_;
+  if (s.acceptor.is_open()) return;
+  beast::error_code ec;
+  const std::string where = s.options.bind + ":" + std::to_string(s.options.port);
+  std::string host = s.options.bind == "localhost" ? "127.0.0.1" : s.options.bind;
+  const auto address = net::ip::make_address(host, ec);
+  if (ec) throw std::runtime_error("cannot listen on " + where + ": '" + s.options.bind + "' is not an IP address");
+  const tcp::endpoint endpoint(address, static_cast<unsigned short>(s.options.port));
+  s.acceptor.open(endpoint.protocol(), ec);
+  // SO_REUSEADDR (restart while old connections linger in TIME_WAIT) but never SO_REUSEPORT: on Linux a
+  // second listener on the same port then fails to bind instead of taking half the requests.
+  if (!ec) s.acceptor.set_option(net::socket_base::reuse_address(true), ec);
+  if (!ec) s.acceptor.bind(endpoint, ec);
+  if (!ec) s.acceptor.listen(net::socket_base::max_listen_connections, ec);
+  if (ec) {
+    beast::error_code ignored;
+    s.acceptor.close(ignored);
+    throw std::runtime_error("cannot listen on " + where + ": " + ec.message() +
+                             (ec == net::error::address_in_use ? " (another pivot gui or program uses this port; pick --port)" : ""));
   }
-  thread_ = std::thread([this] { server_->listen_after_bind(); });
-  while (!server_->is_running()) std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  s.port = s.acceptor.local_endpoint().port();
+}
+
+void GuiServer::start() {
+  Impl& s = *impl_;
+  if (s.serving) return;
+  listen();
+  s.serving = true;
+  s.doAccept();
+  s.network_thread = std::thread([&s] { s.ioc.run(); });
+  for (const Stream stream : {Stream::Endoscope, Stream::Overview}) {
+    s.pumps.emplace_back([&s, stream] { s.pumpLoop(stream); });
+  }
 }
 
 void GuiServer::stop() {
-  stopping_ = true;
-  if (server_) server_->stop();
-  if (thread_.joinable()) thread_.join();
-}
-
-bool GuiServer::authorised(const httplib::Request& request) const {
-  if (options_.token.empty()) return true;
-  const std::string authorization = request.get_header_value("Authorization");
-  if (authorization.rfind("Bearer ", 0) == 0 && constantTimeEquals(authorization.substr(7), options_.token)) return true;
-  // <img> and EventSource cannot set headers: images and streams also accept ?token=.
-  return request.method == "GET" && request.has_param("token") &&
-         constantTimeEquals(request.get_param_value("token"), options_.token);
-}
-
-bool GuiServer::sameOrigin(const httplib::Request& request) const {
-  // Browsers send Origin on every cross-origin request and on same-origin POSTs; scripts (curl, tests)
-  // send none. A present Origin must name this server as the browser reached it (the Host header).
-  if (!request.has_header("Origin")) return true;
-  const std::string origin = request.get_header_value("Origin");
-  const std::string host = request.get_header_value("Host");
-  return !host.empty() && (origin == "http://" + host || origin == "https://" + host);
-}
-
-bool GuiServer::holdsControl(const std::string& client, bool claim) {
-  const auto now = std::chrono::steady_clock::now();
-  std::lock_guard lock(lease_mutex_);
-  const bool expired =
-      lease_holder_.empty() ||
-      now - lease_seen_ > std::chrono::duration<double>(options_.control_lease_s);
-  if (!client.empty() && client == lease_holder_ && !expired) {
-    lease_seen_ = now;
-    return true;
+  if (!impl_) return;
+  Impl& s = *impl_;
+  if (s.stopping.exchange(true)) return;
+  {
+    std::lock_guard lock(s.pump_mutex);
+    s.pump_wake.notify_all();
   }
-  if (claim && expired && !client.empty()) {
-    lease_holder_ = client;
-    lease_seen_ = now;
-    return true;
+  for (auto& pump : s.pumps) pump.join();
+  {
+    std::lock_guard lock(s.pump_mutex);
+    for (auto& list : s.subscribers) {
+      for (auto& session : list) net::post(s.ioc, [session] { session->close(); });
+      list.clear();
+    }
   }
-  return false;
+  s.workers.join();  // jobs finish; what they post back never runs once the context is stopped
+  net::post(s.ioc, [&s] {
+    beast::error_code ec;
+    s.acceptor.close(ec);
+    for (auto& w : s.sessions) {
+      if (auto session = w.lock()) session->close();
+    }
+  });
+  if (s.network_thread.joinable()) {
+    // Let the closes run, then stop the loop (WebSockets and streams may hold pending operations).
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    s.ioc.stop();
+    s.network_thread.join();
+  }
 }
 
-json GuiServer::controlJson(const std::string& client) {
-  const bool you = holdsControl(client, false);
-  std::lock_guard lock(lease_mutex_);
-  const bool held = !lease_holder_.empty() && std::chrono::steady_clock::now() - lease_seen_ <=
-                                                  std::chrono::duration<double>(options_.control_lease_s);
-  return {{"held", held}, {"you", you}};
-}
-
-void GuiServer::routes() {
-  httplib::Server& s = *server_;
-
-  // What a request must pass before its handler runs.
-  enum class Kind { Read, Stop, Control };
-  using Handler = std::function<Reply(const httplib::Request&, const json& body, const std::string& client)>;
-  auto api = [this](Kind kind, Handler handler) {
-    return [this, kind, handler](const httplib::Request& request, httplib::Response& response) {
-      response.set_header("X-Content-Type-Options", "nosniff");
-      if (!authorised(request)) {
-        response.set_header("WWW-Authenticate", "Bearer realm=\"pivot\"");
-        return refuse(response, 401, "unauthorised", "missing or wrong token");
-      }
-      const std::string client = request.get_header_value("X-Pivot-Client");
-      json body = json::object();
-      if (kind != Kind::Read) {
-        if (!sameOrigin(request)) return refuse(response, 403, "origin", "cross-origin control request refused");
-        if (!request.body.empty()) {
-          const std::string type = request.get_header_value("Content-Type");
-          if (type.rfind("application/json", 0) != 0) {
-            return refuse(response, 415, "content_type", "the body must be application/json");
-          }
-          body = json::parse(request.body, nullptr, /*allow_exceptions=*/false);
-          if (body.is_discarded()) return refuse(response, 400, "bad_json", "the body is not valid JSON");
-          if (!body.is_object()) return refuse(response, 400, "bad_json", "the body must be a JSON object");
-        }
-      }
-      if (kind == Kind::Control) {
-        if (!validClientId(client)) {
-          return refuse(response, 400, "client_id", "control requests need an X-Pivot-Client header ([A-Za-z0-9_-]{1,64})");
-        }
-        if (!holdsControl(client, true)) {
-          return refuse(response, 409, "not_controlling", "another client is controlling; this one is view-only");
-        }
-      } else if (!client.empty()) {
-        holdsControl(client, false);  // keeps the holder's lease alive
-      }
-      const Reply reply = handler(request, body, client);
-      sendJson(response, reply.status, reply.body);
-    };
-  };
-
-  // ---- reads ----
-  s.Get("/api/state", api(Kind::Read, [this](const auto&, const json&, const std::string& client) {
-          json state = backend_.state();
-          state["control"] = controlJson(client);
-          state["viewers"] = viewers_.load();
-          return Reply::ok(std::move(state));
-        }));
-  s.Get("/api/graph", api(Kind::Read, [this](const auto&, const json&, const std::string&) {
-          return Reply::ok(backend_.graph());
-        }));
-  s.Get("/api/sim", api(Kind::Read, [this](const auto&, const json&, const std::string&) {
-          return Reply::ok(backend_.simInfo());
-        }));
-  s.Get(R"(/api/views/(\d{1,6})\.png)", [this](const httplib::Request& request, httplib::Response& response) {
-    if (!authorised(request)) return refuse(response, 401, "unauthorised", "missing or wrong token");
-    const auto png = backend_.viewPng(std::stoi(request.matches[1].str()));
-    if (!png) return refuse(response, 404, "unknown_vertex", "no view with this id");
-    response.set_header("Cache-Control", "no-store");
-    response.set_content(*png, "image/png");
-  });
-  s.Get(R"(/api/frame/(\w+)\.jpg)", [this](const httplib::Request& request, httplib::Response& response) {
-    if (!authorised(request)) return refuse(response, 401, "unauthorised", "missing or wrong token");
-    const auto stream = streamByName(request.matches[1].str());
-    if (!stream) return refuse(response, 404, "unknown_stream", "streams: endoscope, overview");
-    const auto frame = backend_.nextFrame(*stream, 0, std::chrono::milliseconds(2000));
-    if (!frame) return refuse(response, 503, "no_frame", "no frame yet");
-    response.set_header("Cache-Control", "no-store");
-    response.set_header("X-Frame-Sequence", std::to_string(frame->sequence));
-    response.set_content(frame->jpeg, "image/jpeg");
-  });
-  s.Get(R"(/api/stream/(\w+)\.mjpg)", [this](const httplib::Request& request, httplib::Response& response) {
-    if (!authorised(request)) return refuse(response, 401, "unauthorised", "missing or wrong token");
-    const auto stream = streamByName(request.matches[1].str());
-    if (!stream) return refuse(response, 404, "unknown_stream", "streams: endoscope, overview");
-    response.set_header("Cache-Control", "no-store");
-    ++viewers_;
-    auto last_sequence = std::make_shared<std::uint64_t>(0);
-    response.set_chunked_content_provider(
-        std::string("multipart/x-mixed-replace; boundary=") + kBoundary,
-        [this, stream = *stream, last_sequence](std::size_t, httplib::DataSink& sink) {
-          if (stopping_ || !sink.is_writable()) return false;
-          const auto frame = backend_.nextFrame(stream, *last_sequence, std::chrono::milliseconds(500));
-          if (stopping_) return false;
-          if (!frame) return sink.is_writable();
-          *last_sequence = frame->sequence;
-          const std::string header = std::string("--") + kBoundary + "\r\nContent-Type: image/jpeg\r\nContent-Length: " +
-                                     std::to_string(frame->jpeg.size()) + "\r\nX-Frame-Sequence: " +
-                                     std::to_string(frame->sequence) + "\r\n\r\n";
-          return sink.write(header.data(), header.size()) && sink.write(frame->jpeg.data(), frame->jpeg.size()) &&
-                 sink.write("\r\n", 2);
-        },
-        [this](bool) { --viewers_; });
-  });
-
-  // ---- STOP: any authenticated client, view-only included; no body fields ----
-  s.Post("/api/stop", api(Kind::Stop, [this](const auto&, const json& body, const std::string&) {
-           if (const auto key = unknownField(body, {}); !key.empty()) {
-             // STOP still stops: a malformed STOP is reported, never ignored.
-             backend_.stop();
-             return Reply::refused(400, "unknown_field", "unknown field '" + key + "' (motion stopped anyway)");
-           }
-           return backend_.stop();
-         }));
-
-  // ---- the control lease ----
-  s.Post("/api/control/claim", api(Kind::Control, [this](const auto&, const json& body, const std::string& client) {
-           if (const auto key = unknownField(body, {}); !key.empty()) {
-             return Reply::refused(400, "unknown_field", "unknown field '" + key + "'");
-           }
-           return Reply::ok({{"control", controlJson(client)}});
-         }));
-  s.Post("/api/control/release", api(Kind::Control, [this](const auto&, const json&, const std::string&) {
-           std::lock_guard lock(lease_mutex_);
-           lease_holder_.clear();
-           return Reply::ok();
-         }));
-
-  // ---- control requests: the lease holder only ----
-  s.Post("/api/twist", api(Kind::Control, [this](const auto&, const json& body, const std::string&) {
-           if (const auto key = unknownField(body, {"twist"}); !key.empty()) {
-             return Reply::refused(400, "unknown_field", "unknown field '" + key + "'");
-           }
-           const auto it = body.find("twist");
-           if (it == body.end() || !it->is_array() || it->size() != 6) {
-             return Reply::refused(400, "bad_twist", "twist must be [v_x, v_y, v_z, w_x, w_y, w_z] (m/s, rad/s)");
-           }
-           std::array<double, 6> twist{};
-           for (std::size_t i = 0; i < 6; ++i) {
-             const json& x = (*it)[i];
-             const double limit = i < 3 ? kMaxLinear : kMaxAngular;
-             if (!x.is_number() || !std::isfinite(x.get<double>()) || std::abs(x.get<double>()) > limit) {
-               return Reply::refused(400, "bad_twist",
-                                     "twist components must be finite numbers within ±" +
-                                         std::to_string(limit) + (i < 3 ? " m/s" : " rad/s"));
-             }
-             twist[i] = x.get<double>();
-           }
-           return backend_.twist(twist);
-         }));
-  s.Post("/api/capture", api(Kind::Control, [this](const auto&, const json& body, const std::string&) {
-           if (const auto key = unknownField(body, {}); !key.empty()) {
-             return Reply::refused(400, "unknown_field", "unknown field '" + key + "'");
-           }
-           return backend_.capture();
-         }));
-  s.Post("/api/execute", api(Kind::Control, [this](const auto&, const json& body, const std::string&) {
-           if (const auto key = unknownField(body, {"target"}); !key.empty()) {
-             return Reply::refused(400, "unknown_field", "unknown field '" + key + "'");
-           }
-           const auto it = body.find("target");
-           if (it == body.end() || !it->is_number_integer()) {
-             return Reply::refused(400, "bad_target", "target must be an integer vertex id");
-           }
-           const auto target = it->get<long long>();
-           if (target < 0 || target > 1'000'000) return Reply::refused(404, "unknown_vertex", "no view with this id");
-           return backend_.execute(static_cast<int>(target));
-         }));
-  s.Post("/api/clear_fault", api(Kind::Control, [this](const auto&, const json& body, const std::string&) {
-           if (const auto key = unknownField(body, {}); !key.empty()) {
-             return Reply::refused(400, "unknown_field", "unknown field '" + key + "'");
-           }
-           return backend_.clearFault();
-         }));
-  s.Post("/api/graph/save", api(Kind::Control, [this](const auto&, const json& body, const std::string&) {
-           if (const auto key = unknownField(body, {}); !key.empty()) {
-             return Reply::refused(400, "unknown_field", "unknown field '" + key + "'");
-           }
-           return backend_.saveGraph();
-         }));
-  s.Post("/api/graph/load", api(Kind::Control, [this](const auto&, const json& body, const std::string&) {
-           if (const auto key = unknownField(body, {}); !key.empty()) {
-             return Reply::refused(400, "unknown_field", "unknown field '" + key + "'");
-           }
-           return backend_.loadGraph();
-         }));
-  s.Post("/api/sim/instrument", api(Kind::Control, [this](const auto&, const json& body, const std::string&) {
-           if (const auto key = unknownField(body, {"index", "action"}); !key.empty()) {
-             return Reply::refused(400, "unknown_field", "unknown field '" + key + "'");
-           }
-           const auto index = body.find("index");
-           const auto action = body.find("action");
-           if (index == body.end() || !index->is_number_integer() || action == body.end() || !action->is_string()) {
-             return Reply::refused(400, "bad_request", "expected {\"index\": 0|1, \"action\": \"insert\"|\"retract\"|\"move\"|\"hold\"}");
-           }
-           return backend_.simInstrument(index->get<int>(), action->get<std::string>());
-         }));
-  s.Post("/api/sim/phantom", api(Kind::Control, [this](const auto&, const json& body, const std::string&) {
-           if (const auto key = unknownField(body, {"action"}); !key.empty()) {
-             return Reply::refused(400, "unknown_field", "unknown field '" + key + "'");
-           }
-           const auto action = body.find("action");
-           if (action == body.end() || !action->is_string()) {
-             return Reply::refused(400, "bad_request", "expected {\"action\": \"cw\"|\"ccw\"|\"tilt\"|\"reset\"}");
-           }
-           return backend_.simPhantom(action->get<std::string>());
-         }));
-
-  // ---- anything else under /api: 404 (after authentication, so probing needs the token too) ----
-  auto unknown = [this](const httplib::Request& request, httplib::Response& response) {
-    if (!authorised(request)) return refuse(response, 401, "unauthorised", "missing or wrong token");
-    refuse(response, 404, "unknown_request", "no such API request: " + request.method + " " + request.path);
-  };
-  s.Get("/api/.*", unknown);
-  s.Post(".*", unknown);
-  auto not_allowed = [](const httplib::Request& request, httplib::Response& response) {
-    refuse(response, 405, "method", request.method + " is not supported");
-  };
-  s.Put(".*", not_allowed);
-  s.Patch(".*", not_allowed);
-  s.Delete(".*", not_allowed);
-  s.Options(".*", not_allowed);  // no CORS: the page and the API share one origin
-
-  // ---- the page: top-level files of web/, and the npm packages it uses under /vendor/ ----
-  const fs::path web = options_.web_dir;
-  auto serve_file = [](httplib::Response& response, const fs::path& path) {
-    const char* type = mimeType(path.extension().string());
-    const auto content = type ? readFile(path) : std::nullopt;
-    if (!content) return refuse(response, 404, "not_found", "not found");
-    response.set_header("X-Content-Type-Options", "nosniff");
-    response.set_header("Content-Security-Policy",
-                        "default-src 'self'; img-src 'self' data: blob:; style-src 'self' 'unsafe-inline'; "
-                        "frame-ancestors 'none'; base-uri 'none'; form-action 'none'");
-    response.set_header("Cache-Control", "no-cache");
-    response.set_content(*content, type);
-  };
-  s.Get("/", [web, serve_file](const httplib::Request&, httplib::Response& response) {
-    serve_file(response, web / "index.html");
-  });
-  s.Get(R"(/([A-Za-z0-9_-]+\.(html|js|css|svg|png)))", [web, serve_file](const httplib::Request& request, httplib::Response& response) {
-    serve_file(response, web / request.matches[1].str());
-  });
-  s.Get(R"(/vendor/(uplot)/([A-Za-z0-9_.-]+\.(js|css)))", [web, serve_file](const httplib::Request& request, httplib::Response& response) {
-    const std::string package = request.matches[1].str();
-    const std::string file = request.matches[2].str();
-    std::error_code ec;
-    const fs::path installed = web / "vendor" / package / file;  // `cmake --install` copies the dist files here
-    serve_file(response, fs::is_regular_file(installed, ec) ? installed : web / "node_modules" / package / "dist" / file);
-  });
-  s.Get(".*", [](const httplib::Request&, httplib::Response& response) {
-    refuse(response, 404, "not_found", "not found");
-  });
-}
+int GuiServer::port() const { return impl_->port; }
+const ServerOptions& GuiServer::options() const { return impl_->options; }
+int GuiServer::viewers() const { return impl_->viewers.load(); }
+int GuiServer::connections() const { return impl_->connections.load(); }
 
 }  // namespace pivot::gui

@@ -1,7 +1,9 @@
-# GUI tests: the HTTP layer (unit), the API on the live simulator (integration), the page in Chromium
+# GUI tests: the HTTP layer against a recording backend (unit: fast, deterministic; includes the attack
+# mixes and the seeded request fuzzing), the API on the live simulator (integration), the page in Chromium
 # driven by playwright-core (integration; needs web/node_modules from `npm ci` and /usr/bin/chromium).
-pivot_add_test(NAME gui_http_server_test SOURCES http_server_test.cpp LIBS pivot_gui_http LABELS unit)
-pivot_add_test(NAME gui_api_test SOURCES api_test.cpp LIBS pivot_gui LABELS integration TIMEOUT 600)
+pivot_add_test(NAME gui_http_server_test SOURCES http_server_test.cpp LIBS pivot_gui_http pivot_gui_client LABELS unit TIMEOUT 300)
+pivot_add_test(NAME gui_request_fuzz_test SOURCES request_fuzz_test.cpp LIBS pivot_gui_http pivot_gui_client LABELS unit TIMEOUT 300)
+pivot_add_test(NAME gui_api_test SOURCES api_test.cpp LIBS pivot_gui pivot_gui_client LABELS integration TIMEOUT 600)
 
 find_program(PIVOT_NODE node)
 find_program(PIVOT_CHROMIUM NAMES chromium chromium-browser)
