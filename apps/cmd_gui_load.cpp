@@ -1,12 +1,17 @@
-// `pivot gui-load`: does GUI load stall the control loop? The live system of `pivot gui` (simulator,
-// servo session, teleoperation kept moving), measured with 0 and with N MJPEG viewers on loopback, in
-// alternating rounds: the control loop's wall-clock period (worst case, p99, mean) and each viewer's
-// frame rate. Issue 7 asks that 10 viewers raise the worst-case period by at most 10 %.
+// `pivot gui-load`: does GUI load stall the control loop, or STOP? The live system of `pivot gui`
+// (simulator, servo session, teleoperation kept moving) on loopback.
+// - Viewer rounds (default): 0 and N MJPEG viewers in alternating rounds: the control loop's wall-clock
+//   period (worst case, p99, mean) and each viewer's frame rate. Issue 7 asks that 10 viewers raise the
+//   worst-case period by at most 10 %.
+// - --attacks: the hostile mixes of issue 14 (slow headers, half-open sockets, many viewers, pollers,
+//   all together), each with STOPs sent through it: STOP round-trip p50 / max; the goal is max ≤ 100 ms.
+#include "cli_checks.hpp"
 #include "command.hpp"
+#include "gui/http_client.hpp"
 #include "gui/http_server.hpp"
 #include "gui/live_system.hpp"
+#include "gui/load_attacks.hpp"
 
-#include <httplib.h>
 #include <nlohmann/json.hpp>
 
 #include <algorithm>
@@ -31,6 +36,9 @@ struct LoadOptions {
   bool json_output = false;
   bool check = false;
   bool realtime = true;
+  bool attacks = false;
+  double attack_scale = 1.0;
+  int stops = 20;
 };
 
 /// One MJPEG viewer on its own thread, counting the frames it receives.
@@ -38,12 +46,12 @@ class Viewer {
  public:
   Viewer(int port, const std::string& stream) {
     thread_ = std::thread([this, port, stream] {
-      httplib::Client client("127.0.0.1", port);
-      client.set_read_timeout(5, 0);
+      gui::client::HttpClient client(port);
       std::string tail;
-      client.Get(("/api/stream/" + stream + ".mjpg").c_str(), [&](const char* data, std::size_t length) {
+      client.stream("/api/stream/" + stream + ".mjpg", {}, [&](std::string_view data) {
         // Count boundaries, keeping a short tail so one split across two reads is still found.
-        tail.append(data, length);
+        const std::size_t length = data.size();
+        tail.append(data);
         std::size_t at = 0;
         while ((at = tail.find("--pivotframe", at)) != std::string::npos) {
           ++frames_;
@@ -76,6 +84,43 @@ json loopJson(const gui::LoopStats& s) {
           {"max_step_ms", s.max_step_duration_s * 1e3}};
 }
 
+/// STOP latency under each attack mix, on the live system (teleoperation kept moving meanwhile).
+json runAttacks(gui::LiveSystem& system, const gui::GuiServer& server, const LoadOptions& options, bool& goal_met) {
+  json mixes = json::array();
+  goal_met = true;
+  for (const auto& mix : gui::client::standardMixes(options.attack_scale)) {
+    gui::client::Attack attack(server.port(), mix);
+    std::this_thread::sleep_for(std::chrono::milliseconds(1000));  // the attack is in place
+    system.resetControlLoopStats();
+    const double interval_s = std::max(0.01, options.seconds / options.stops);
+    const auto latency = gui::client::measureStop(server.port(), options.stops, interval_s, {}, 10.0);
+    const gui::LoopStats loop = system.controlLoopStats();
+    const bool met = latency.failed == 0 && latency.max_ms() <= 100.0;
+    goal_met = goal_met && met;
+    mixes.push_back({{"mix", mix.name},
+                     {"slow_headers", mix.slow_headers},
+                     {"half_open", mix.half_open},
+                     {"viewers", mix.viewers},
+                     {"pollers", mix.pollers},
+                     {"stops", options.stops},
+                     {"stops_failed", latency.failed},
+                     {"stop_p50_ms", latency.p50_ms()},
+                     {"stop_max_ms", latency.max_ms()},
+                     {"attacker_sockets_open", attack.openSockets()},
+                     {"polls_answered", attack.pollsAnswered()},
+                     {"control_loop", loopJson(loop)},
+                     {"within_100_ms", met}});
+    if (!options.json_output) {
+      std::printf("%-13s (%3d slow headers, %3d half-open, %3d viewers, %3d pollers): STOP p50 %7.2f ms, max %7.2f ms, "
+                  "%d of %d failed; control period max %.3f ms%s\n",
+                  mix.name.c_str(), mix.slow_headers, mix.half_open, mix.viewers, mix.pollers, latency.p50_ms(),
+                  latency.max_ms(), latency.failed, options.stops, loop.max_period_s * 1e3, met ? "" : "  ** over 100 ms or failed **");
+      std::fflush(stdout);
+    }
+  }
+  return mixes;
+}
+
 int runLoad(const LoadOptions& options) {
   gui::LiveOptions live_options;
   live_options.graph_dir = (std::filesystem::temp_directory_path() / "pivot-gui-load").string();
@@ -100,6 +145,24 @@ int runLoad(const LoadOptions& options) {
     }
   });
   std::this_thread::sleep_for(std::chrono::seconds(3));  // warm-up: first renders, GL context, caches
+
+  if (options.attacks) {
+    bool goal_met = true;
+    const json mixes = runAttacks(system, server, options, goal_met);
+    driving = false;
+    driver.join();
+    server.stop();
+    system.shutdown();
+    int failed = 0;
+    for (const json& m : mixes) failed += m["stops_failed"].get<int>();
+    if (options.json_output) {
+      std::cout << json({{"attack_scale", options.attack_scale}, {"mixes", mixes}, {"goal_max_ms", 100.0}, {"goal_met", goal_met}}).dump(2) << "\n";
+    } else {
+      std::printf("STOP under attack: %s (goal: every STOP answered, max <= 100 ms)\n", goal_met ? "goal met" : "goal NOT met");
+    }
+    if (failed > 0) return 1;  // a STOP that did not land is a failure whatever --check says
+    return options.check && !goal_met ? 2 : 0;
+  }
 
   json rounds = json::array();
   double worst_without = 0, worst_with = 0, p99_without = 0, p99_with = 0, min_fps = 1e9, sum_fps = 0;
@@ -180,15 +243,20 @@ int runLoad(const LoadOptions& options) {
 }
 
 const Command gui_load_command{
-    "gui-load", "Measure the control loop's worst-case period with 0 and with N MJPEG viewers of `pivot gui`",
+    "gui-load", "Measure the control loop's worst-case period with 0 and N MJPEG viewers, or STOP latency under attack (--attacks)",
     [](CLI::App& app) -> RunFunction {
       auto options = std::make_shared<LoadOptions>();
       app.add_option("--viewers", options->viewers, "MJPEG viewers in the loaded phase")->check(CLI::Range(1, 50));
-      app.add_option("--seconds", options->seconds, "duration of each phase")->check(CLI::Range(1.0, 600.0));
+      app.add_option("--seconds", options->seconds, "duration of each phase")->check(finiteIn(1.0, 600.0));
       app.add_option("--rounds", options->rounds, "alternating (0 viewers, N viewers) rounds")->check(CLI::Range(1, 20));
       app.add_flag("--json", options->json_output, "print the result as JSON");
       app.add_flag("!--no-realtime", options->realtime, "run the control thread at normal priority (no SCHED_FIFO)");
-      app.add_flag("--check", options->check, "exit 2 if the worst case rises by more than 10 %");
+      app.add_flag("--check", options->check, "exit 2 if the worst case rises by more than 10 % (with --attacks: if a STOP takes over 100 ms)");
+      app.add_flag("--attacks", options->attacks,
+                   "STOP latency under hostile load instead: slow headers, half-open sockets, viewers, pollers, all (exit 1 if a STOP fails)");
+      app.add_option("--attack-scale", options->attack_scale, "scale of the attack mixes (1: 100 slow, 200 half-open, 70 viewers, 20 pollers)")
+          ->check(finiteIn(0.01, 10.0));
+      app.add_option("--stops", options->stops, "STOPs sent through each attack mix (spread over --seconds)")->check(CLI::Range(1, 10000));
       return [options] { return runLoad(*options); };
     }};
 

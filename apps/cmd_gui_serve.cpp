@@ -1,4 +1,5 @@
 // `pivot gui`: the surgeon's browser interface (issue 7) on the simulator, served over HTTP.
+#include "cli_checks.hpp"
 #include "command.hpp"
 #include "gui/http_server.hpp"
 #include "gui/live_system.hpp"
@@ -43,6 +44,7 @@ int runGui(const GuiOptions& options) {
   live_options.graph_dir = options.graph_dir;
   gui::LiveSystem system(live_options);
   gui::GuiServer server(system, server_options);
+  server.listen();  // a port in use is an error before anything moves (no SO_REUSEPORT)
   system.start();
   server.start();
 
@@ -80,7 +82,8 @@ const Command gui_command{
       app.add_option("--graph", options->graph_dir, "folder the view graph is saved to and loaded from (loaded at start if present)");
       app.add_option("--web", options->web_dir, "folder of the page (default: installed share/pivot/web, PIVOT_WEB_DIR or the source tree)");
       app.add_option("--scope", options->scope, "endoscope on the flange")->check(CLI::IsMember({"tilt", "straight"}));
-      app.add_option("--duration", options->duration_s, "stop after this many seconds (0 = until Ctrl-C)");
+      app.add_option("--duration", options->duration_s, "stop after this many seconds (0 = until Ctrl-C)")
+          ->check(finiteIn(0.0, 1e7));
       return [options] { return runGui(*options); };
     }};
 

@@ -1,4 +1,5 @@
 // `pivot sim-render`: one frame of the simulator, for inspection.
+#include "cli_checks.hpp"
 #include "command.hpp"
 
 #include <pivot/sim/simulation.hpp>
@@ -26,9 +27,15 @@ struct SimRenderOptions {
   double phantom_rotation_deg = 0.0, phantom_tilt_deg = 0.0;
   std::vector<double> instrument_insertion{-0.02, -0.02};
   std::string save_texture, save_mjcf;
+  double max_pixels = kDefaultMaxPixels;
 };
 
 int runSimRender(const SimRenderOptions& o) {
+  // Every output's folder before anything is rendered; the texture's size before it is decoded.
+  requireOutputFolder(o.out, "--out");
+  requireOutputFolder(o.save_texture, "--save-texture");
+  requireOutputFolder(o.save_mjcf, "--save-mjcf");
+  if (!o.texture.empty()) checkImageSize(o.texture, o.max_pixels);
   sim::Options options;
   options.scope = o.scope;
   options.noise_seed = o.seed;
@@ -65,17 +72,14 @@ int runSimRender(const SimRenderOptions& o) {
   } else {
     image = simulation.overviewImage();
   }
-  if (!cv::imwrite(o.out, image)) {
-    std::cerr << "pivot sim-render: cannot write " << o.out << "\n";
-    return 1;
+  // All outputs or none: each to a temp file beside it, renamed once every one was written.
+  AtomicOutputs outputs;
+  if (image.empty() || !cv::imwrite(outputs.stage(o.out), image)) throw std::runtime_error("cannot write '" + o.out + "'");
+  if (!o.save_texture.empty() && !cv::imwrite(outputs.stage(o.save_texture), simulation.tissueTexture())) {
+    throw std::runtime_error("cannot write '" + o.save_texture + "' (--save-texture)");
   }
-  if (!o.save_texture.empty()) cv::imwrite(o.save_texture, simulation.tissueTexture());
-  if (!o.save_mjcf.empty()) {
-    if (FILE* f = std::fopen(o.save_mjcf.c_str(), "w")) {
-      std::fputs(simulation.mjcf().c_str(), f);
-      std::fclose(f);
-    }
-  }
+  if (!o.save_mjcf.empty()) outputs.writeText(o.save_mjcf, simulation.mjcf());
+  outputs.commit();
   const sim::GroundTruth truth = simulation.groundTruth();
   const auto& p = truth.T_world_camera.translation();
   std::printf("%s: %dx%d %s frame (GL: %s)\ncamera [m]: (%.6f, %.6f, %.6f)  insertion %.4f m  RCM deviation %.3f mm\n",
@@ -89,20 +93,25 @@ const Command sim_render_command{
     [](CLI::App& app) -> RunFunction {
       auto o = std::make_shared<SimRenderOptions>();
       app.add_option("--q", o->q_text, "joint positions q1,...,q7 (rad) or 'start'; default: pivot about the trocar");
-      app.add_option("--insert", o->insertion, "insertion beyond the trocar along the start axis (m), without --q");
-      app.add_option("--pan", o->pan_deg, "scope pan about the trocar (deg, optical y), without --q");
-      app.add_option("--tilt", o->tilt_deg, "scope tilt about the trocar (deg, optical x), without --q");
+      app.add_option("--insert", o->insertion, "insertion beyond the trocar along the start axis (m), without --q")
+          ->check(finiteIn(-0.5, 0.5));
+      app.add_option("--pan", o->pan_deg, "scope pan about the trocar (deg, optical y), without --q")->check(finiteIn(-90, 90));
+      app.add_option("--tilt", o->tilt_deg, "scope tilt about the trocar (deg, optical x), without --q")->check(finiteIn(-90, 90));
       app.add_option("--camera", o->camera, "which image")->check(CLI::IsMember({"endoscope", "ideal", "overview"}));
       app.add_option("--out", o->out, "output PNG")->required();
       app.add_option("--scope", o->scope, "endoscope")->check(CLI::IsMember({"tilt", "straight"}));
       app.add_option("--seed", o->seed, "sensor-noise seed");
       app.add_option("--texture-seed", o->texture_seed, "procedural tissue texture seed");
       app.add_option("--texture", o->texture, "use this image as the tissue texture");
-      app.add_option("--size", o->size, "raw endoscope frame size (px, square)");
-      app.add_option("--phantom-rotation", o->phantom_rotation_deg, "phantom rotation about the trocar's vertical (deg)");
-      app.add_option("--phantom-tilt", o->phantom_tilt_deg, "phantom tilt about world x through the trocar (deg)");
+      app.add_option("--size", o->size, "raw endoscope frame size (px, square)")->check(CLI::Range(16, 4096));
+      app.add_option("--phantom-rotation", o->phantom_rotation_deg, "phantom rotation about the trocar's vertical (deg)")
+          ->check(finiteIn(-360, 360));
+      app.add_option("--phantom-tilt", o->phantom_tilt_deg, "phantom tilt about world x through the trocar (deg)")
+          ->check(finiteIn(-90, 90));
       app.add_option("--instruments", o->instrument_insertion, "insertion of instrument 0 and 1 (m; <= 0 withdrawn)")
-          ->expected(2);
+          ->expected(2)
+          ->check(finiteIn(-1, 1));
+      addMaxPixelsOption(app, o->max_pixels);
       app.add_option("--save-texture", o->save_texture, "also write the tissue texture PNG");
       app.add_option("--save-mjcf", o->save_mjcf, "also write the generated MJCF");
       return [o] { return runSimRender(*o); };

@@ -1,4 +1,5 @@
 // `pivot scenario`: the paper's clinical protocol in the simulator, measured as the paper measured it.
+#include "cli_checks.hpp"
 #include "command.hpp"
 
 #include "scenario.hpp"
@@ -66,7 +67,7 @@ const Command scenario_command{
       app.add_option("--seed", o->seed, "seed of the sensor noise and instrument paths")->capture_default_str();
       app.add_option("--detector", o->detector, "feature detector")->check(CLI::IsMember({"sift", "orb", "akaze"}))->capture_default_str();
       app.add_option("--vision-latency", o->latency_s, "simulated image-to-task-error latency (s); frames arriving meanwhile are skipped")
-          ->check(CLI::Range(0.0, 1.0))
+          ->check(finiteIn(0.0, 1.0))
           ->capture_default_str();
       app.add_flag("--no-figures", o->no_figures, "skip the PNG figures");
       app.add_flag("--quiet", o->quiet, "no progress lines");

@@ -1,4 +1,5 @@
 // `pivot calibrate`: chessboard calibration of an endoscope camera → ROS camera_info YAML.
+#include "cli_checks.hpp"
 #include "command.hpp"
 
 #include <pivot/vision/calibration.hpp>
@@ -9,6 +10,7 @@
 #include <filesystem>
 #include <iostream>
 #include <memory>
+#include <optional>
 
 namespace pivot::apps {
 namespace {
@@ -22,6 +24,7 @@ struct CalibrateOptions {
   bool free_k3 = false;
   int detection_max_dim = 640;
   bool json = false;
+  double max_pixels = kDefaultMaxPixels;
 };
 
 cv::Size parsePattern(const std::string& text) {
@@ -45,7 +48,20 @@ int runCalibrate(const CalibrateOptions& options) {
   params.fix_k3 = !options.free_k3;
   params.detection_max_dim = options.detection_max_dim;
   params.camera_name = options.camera_name;
+  requireOutputFolder(options.out, "--out");
   const std::vector<std::string> files = vision::listImages(options.images);
+  // One image size for the whole set, read from the headers before anything is decoded: a first image
+  // of another size made every valid board "no pattern".
+  std::optional<ImageSize> first;
+  for (const std::string& file : files) {
+    const ImageSize size = checkImageSize(file, options.max_pixels);
+    if (!first) first = size;
+    if (size.width != first->width || size.height != first->height) {
+      throw std::runtime_error("images of mixed sizes: '" + file + "' is " + std::to_string(size.width) + "x" +
+                               std::to_string(size.height) + ", '" + files.front() + "' is " + std::to_string(first->width) +
+                               "x" + std::to_string(first->height) + " (calibrate one camera at one size)");
+    }
+  }
   std::fprintf(stderr, "pivot calibrate: %zu images, pattern %dx%d inner corners, square %.4f m\n", files.size(),
                params.pattern.width, params.pattern.height, params.square_m);
   const vision::CalibrationResult result = vision::calibrateChessboard(
@@ -53,7 +69,9 @@ int runCalibrate(const CalibrateOptions& options) {
         std::fprintf(stderr, "[%zu/%zu] %s: %s\n", i + 1, n, std::filesystem::path(file).filename().c_str(),
                      found ? "pattern found" : "no pattern");
       });
-  vision::saveCameraInfo(result.camera, options.out);
+  AtomicOutputs outputs;
+  outputs.writeText(options.out, vision::formatCameraInfo(result.camera));
+  outputs.commit();
   const vision::CameraModel& c = result.camera;
   if (options.json) {
     nlohmann::json out;
@@ -90,12 +108,14 @@ const Command calibrate_command{
       app.add_option("--pattern", options->pattern, "inner corners COLSxROWS (default 9x6)");
       app.add_option("--square", options->square_m, "edge of one chessboard square in metres")
           ->required()
-          ->check(CLI::PositiveNumber);
+          ->check(finiteIn(1e-5, 1.0));
       app.add_option("--out", options->out, "camera_info YAML to write")->required();
       app.add_option("--camera-name", options->camera_name, "camera_name in the YAML");
       app.add_flag("--free-k3", options->free_k3, "estimate k3 too (unstable on endoscope images)");
       app.add_option("--detect-size", options->detection_max_dim,
-                     "corners are searched on a copy of about SIZE x 3/4·SIZE pixels (default 640)");
+                     "corners are searched on a copy of about SIZE x 3/4·SIZE pixels (default 640)")
+          ->check(CLI::Range(0, 16384));
+      addMaxPixelsOption(app, options->max_pixels);
       app.add_flag("--json", options->json, "print one JSON object (rms_px, views_used, rejected, fx, fy, cx, cy, D)");
       return [options] { return runCalibrate(*options); };
     }};

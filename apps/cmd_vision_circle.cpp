@@ -1,4 +1,5 @@
 // `pivot circle`: the endoscope's circular field of view in images.
+#include "cli_checks.hpp"
 #include "command.hpp"
 
 #include <pivot/vision/camera_model.hpp>
@@ -23,6 +24,7 @@ struct CircleOptions {
   double alpha = 1.0;
   int max_dim = 0;
   bool json = false;
+  double max_pixels = kDefaultMaxPixels;
 };
 
 int runCircle(const CircleOptions& options) {
@@ -35,7 +37,13 @@ int runCircle(const CircleOptions& options) {
   for (const std::string& file : options.images) {
     nlohmann::json out;
     out["file"] = file;
-    cv::Mat image = cv::imread(file, cv::IMREAD_COLOR);
+    cv::Mat image;
+    try {
+      checkImageSize(file, options.max_pixels);  // before decoding
+      image = cv::imread(file, cv::IMREAD_COLOR);
+    } catch (const std::exception& e) {
+      std::cerr << "pivot circle: error: " << e.what() << "\n";
+    }
     if (image.empty()) {
       std::cerr << "pivot circle: error: cannot read image '" << file << "'\n";
       out["error"] = "cannot read image";
@@ -85,7 +93,8 @@ const Command circle_command{
       app.add_option("--camera", options->camera, "camera_info YAML (for --undistort)");
       app.add_flag("--undistort", options->undistort, "undistort first; circles are then in undistorted pixels");
       app.add_option("--alpha", options->alpha, "new-camera-matrix alpha for --undistort (default 1)")
-          ->check(CLI::Range(0.0, 1.0));
+          ->check(finiteIn(0.0, 1.0));
+      addMaxPixelsOption(app, options->max_pixels);
       app.add_option("--max-dim", options->max_dim,
                      "detect on a copy whose larger side is at most this (default 0: full resolution)")
           ->check(CLI::NonNegativeNumber);

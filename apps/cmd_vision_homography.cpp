@@ -1,5 +1,6 @@
 // `pivot homography`: G (target → current), matches, inliers and MPD of two (preprocessed) images, and with
 // intrinsics the task error of eq. (dc) through the control layer.
+#include "cli_checks.hpp"
 #include "command.hpp"
 
 #include <pivot/vision/camera_model.hpp>
@@ -30,18 +31,33 @@ struct HomographyOptions {
   double threshold = 5.0;
   bool ransac = false;
   bool json = false;
+  double max_pixels = kDefaultMaxPixels;
 };
 
 int runHomography(const HomographyOptions& options) {
   if (!options.camera.empty() && !options.K_text.empty()) {
     throw CLI::ValidationError("--K", "give either --camera or --K, not both");
   }
+  // Both images' sizes from their headers, before decoding; they must match each other and the camera.
+  const ImageSize target_size = checkImageSize(options.target, options.max_pixels);
+  const ImageSize current_size = checkImageSize(options.current, options.max_pixels);
+  if (target_size.width != current_size.width || target_size.height != current_size.height) {
+    throw std::runtime_error("the images differ in size: '" + options.target + "' is " + std::to_string(target_size.width) + "x" +
+                             std::to_string(target_size.height) + ", '" + options.current + "' is " +
+                             std::to_string(current_size.width) + "x" + std::to_string(current_size.height));
+  }
   std::optional<Eigen::Matrix3d> K;
   if (!options.camera.empty()) {
-    K = vision::loadCameraInfo(options.camera).K;
+    const vision::CameraModel camera = vision::loadCameraInfo(options.camera);
+    if (static_cast<std::uint64_t>(camera.width) != target_size.width || static_cast<std::uint64_t>(camera.height) != target_size.height) {
+      throw std::runtime_error("the camera '" + options.camera + "' is " + std::to_string(camera.width) + "x" +
+                               std::to_string(camera.height) + " but the images are " + std::to_string(target_size.width) + "x" +
+                               std::to_string(target_size.height) + ": e_v, e_w would use the wrong intrinsics");
+    }
+    K = camera.K;
   } else if (!options.K_text.empty()) {
     const std::vector<double> v = parseDoubleList(options.K_text, "--K");
-    if (v.size() != 4 || !(v[0] > 0) || !(v[1] > 0)) throw CLI::ValidationError("--K", "expected fx,fy,cx,cy with fx, fy > 0");
+    if (v.size() != 4 || !(v[0] > 0) || !(v[1] > 0) || v[0] > 1e5 || v[1] > 1e5) throw CLI::ValidationError("--K", "expected fx,fy,cx,cy with fx, fy > 0");
     Eigen::Matrix3d k;
     k << v[0], 0.0, v[2], 0.0, v[1], v[3], 0.0, 0.0, 1.0;
     K = k;
@@ -114,8 +130,9 @@ const Command homography_command{
       app.add_option("--camera", options->camera, "camera_info YAML with K′ of the images");
       app.add_option("--K", options->K_text, "K′ as fx,fy,cx,cy");
       app.add_option("--detector", options->detector, "feature detector")->check(CLI::IsMember({"sift", "orb", "akaze"}));
-      app.add_option("--max-features", options->max_features, "cap per image (default 500)")->check(CLI::PositiveNumber);
-      app.add_option("--threshold", options->threshold, "reprojection threshold, px (default 5)")->check(CLI::PositiveNumber);
+      app.add_option("--max-features", options->max_features, "cap per image (default 500)")->check(CLI::Range(1, 100000));
+      app.add_option("--threshold", options->threshold, "reprojection threshold, px (default 5)")->check(finiteIn(1e-3, 1000.0));
+      addMaxPixelsOption(app, options->max_pixels);
       app.add_flag("--ransac", options->ransac, "RANSAC instead of USAC MAGSAC++");
       app.add_flag("--json", options->json,
                    "one JSON object: ok, status, G (row-major), matches, inliers, mpd_px, mpd_std_px[, e_v, e_w]");

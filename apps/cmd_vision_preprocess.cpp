@@ -1,4 +1,5 @@
 // `pivot preprocess`: raw endoscope frame → undistort → circle → crop → rescale, with K′.
+#include "cli_checks.hpp"
 #include "command.hpp"
 
 #include <pivot/vision/camera_model.hpp>
@@ -25,6 +26,7 @@ struct PreprocessOptions {
   bool no_undistort = false;
   bool full_resolution_circle = false;
   bool json = false;
+  double max_pixels = kDefaultMaxPixels;
 };
 
 cv::Size parseSize(const std::string& text) {
@@ -32,15 +34,23 @@ cv::Size parseSize(const std::string& text) {
   try {
     if (x != std::string::npos) {
       const int w = std::stoi(text.substr(0, x)), h = std::stoi(text.substr(x + 1));
-      if (w >= 8 && h >= 8) return {w, h};
+      if (w >= 8 && h >= 8 && w <= 8192 && h <= 8192) return {w, h};
     }
   } catch (const std::exception&) {
   }
-  throw CLI::ValidationError("--size", "expected WIDTHxHEIGHT (at least 8x8), got '" + text + "'");
+  throw CLI::ValidationError("--size", "expected WIDTHxHEIGHT (8x8 to 8192x8192), got '" + text + "'");
 }
 
 int runPreprocess(const PreprocessOptions& options) {
+  requireOutputFolder(options.out, "--out");
+  requireOutputFolder(options.out_camera, "--out-camera");
+  const ImageSize size = checkImageSize(options.image, options.max_pixels);  // before decoding
   const vision::CameraModel camera = vision::loadCameraInfo(options.camera);
+  if (static_cast<std::uint64_t>(camera.width) != size.width || static_cast<std::uint64_t>(camera.height) != size.height) {
+    throw std::runtime_error("the camera '" + options.camera + "' is " + std::to_string(camera.width) + "x" +
+                             std::to_string(camera.height) + " but '" + options.image + "' is " + std::to_string(size.width) +
+                             "x" + std::to_string(size.height));
+  }
   vision::PreprocessParams params;
   params.undistort = !options.no_undistort;
   params.alpha = options.alpha;
@@ -54,12 +64,15 @@ int runPreprocess(const PreprocessOptions& options) {
   vision::ProcessedFrame frame;
   const vision::PreprocessStatus status = preprocessor.process(raw, frame);
   const bool ok = status == vision::PreprocessStatus::Ok;
-  if (ok && !cv::imwrite(options.out, frame.image)) throw std::runtime_error("cannot write '" + options.out + "'");
+  // Both outputs or neither: temp files beside them, renamed when both are written.
+  AtomicOutputs outputs;
+  if (ok && !cv::imwrite(outputs.stage(options.out), frame.image)) throw std::runtime_error("cannot write '" + options.out + "'");
   if (ok && !options.out_camera.empty()) {
     vision::CameraModel processed = vision::makeCameraModel(frame.K, vision::Vector5d::Zero(), frame.image.size(),
                                                             camera.camera_name + "_processed");
-    vision::saveCameraInfo(processed, options.out_camera);
+    outputs.writeText(options.out_camera, vision::formatCameraInfo(processed));
   }
+  outputs.commit();
   const Eigen::Matrix3d& K = frame.K;
   if (options.json) {
     nlohmann::json out;
@@ -106,9 +119,10 @@ const Command preprocess_command{
       app.add_option("--out", options->out, "processed image to write (PNG)")->required();
       app.add_option("--out-camera", options->out_camera, "also write K′ as camera_info YAML (D = 0)");
       app.add_option("--size", options->size, "working size WIDTHxHEIGHT (default 320x240)");
-      app.add_option("--alpha", options->alpha, "undistortion alpha (default 1)")->check(CLI::Range(0.0, 1.0));
+      app.add_option("--alpha", options->alpha, "undistortion alpha (default 1)")->check(finiteIn(0.0, 1.0));
       app.add_option("--margin", options->margin, "safety margin inside the circle, px (default 10)")
-          ->check(CLI::NonNegativeNumber);
+          ->check(finiteIn(0.0, 10000.0));
+      addMaxPixelsOption(app, options->max_pixels);
       app.add_flag("--no-undistort", options->no_undistort, "take the frame as undistorted");
       app.add_flag("--full-resolution-circle", options->full_resolution_circle,
                    "detect the circle at full resolution (the reference method; slower)");

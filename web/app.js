@@ -5,9 +5,9 @@ import uPlot from '/vendor/uplot/uPlot.esm.js';
 const $ = (id) => document.getElementById(id);
 
 // ---------------------------------------------------------------------------------------------------------
-// Connection: token (sessionStorage), client id (one controlling client at a time), fetch wrapper.
-const clientId = sessionStorage.getItem('pivot-client') || crypto.randomUUID();
-sessionStorage.setItem('pivot-client', clientId);
+// Connection: token (sessionStorage), control lease (a secret the server issues at claim; one controlling
+// client at a time), fetch wrapper, and the control WebSocket (twists, STOP, dead-man heartbeat).
+let lease = '';
 let token = new URLSearchParams(location.search).get('token') || sessionStorage.getItem('pivot-token') || '';
 let tokenDialogOpen = false;
 
@@ -36,7 +36,8 @@ class ApiError extends Error {
 }
 
 async function api(path, { method = 'GET', body } = {}) {
-  const headers = { 'X-Pivot-Client': clientId };
+  const headers = {};
+  if (lease) headers['X-Pivot-Lease'] = lease;
   const sentToken = token;
   if (sentToken) headers.Authorization = `Bearer ${sentToken}`;
   if (body !== undefined) headers['Content-Type'] = 'application/json';
@@ -54,6 +55,38 @@ async function api(path, { method = 'GET', body } = {}) {
 
 function withToken(path) {
   return token ? `${path}${path.includes('?') ? '&' : '?'}token=${encodeURIComponent(token)}` : path;
+}
+
+// The control socket: twists and STOP go here first (no request queue, no connection set-up), with a
+// heartbeat every 100 ms while this page holds the lease; the server stops motion when it goes silent
+// or closes. HTTP STOP stays as the fallback when the socket is not open.
+let socket = null;
+let socketTimer = null;
+function openSocket() {
+  if (socket && socket.readyState <= WebSocket.OPEN) return;
+  const scheme = location.protocol === 'https:' ? 'wss' : 'ws';
+  socket = new WebSocket(withToken(`${scheme}://${location.host}/api/ws`));
+  socket.addEventListener('message', (event) => {
+    let message = null;
+    try { message = JSON.parse(event.data); } catch { return; }
+    if (message.type === 'stopped' && message.reason === 'heartbeat_lost') say('Motion stopped: the control link went quiet.', true);
+    if (message.type === 'reply' && message.status >= 400) {
+      say(`teleoperation: ${message.body?.error || message.status}`, true);
+      if (message.status === 409) { controlling = false; renderControl(); }
+      releaseAll(false);
+    }
+  });
+  socket.addEventListener('close', () => { socket = null; setTimeout(openSocket, 1000); });
+  if (!socketTimer) {
+    socketTimer = setInterval(() => {
+      if (controlling && lease && socket?.readyState === WebSocket.OPEN) socket.send(JSON.stringify({ type: 'heartbeat', lease }));
+    }, 100);
+  }
+}
+function socketSend(message) {
+  if (socket?.readyState !== WebSocket.OPEN) return false;
+  socket.send(JSON.stringify(message));
+  return true;
 }
 
 function say(text, isError = false) {
@@ -89,8 +122,10 @@ for (const id of ['live', 'overview']) {
 let controlling = false;
 async function claimControl() {
   try {
-    await api('/api/control/claim', { method: 'POST', body: {} });
+    const data = await api('/api/control/claim', { method: 'POST', body: {} });
+    lease = data.lease;
     controlling = true;
+    openSocket();
   } catch (e) {
     controlling = false;
     if (e.status === 409) say('Another client is controlling: this page is view-only (STOP still works).');
@@ -136,6 +171,7 @@ async function sendTwist() {
   const zero = twist.every((x) => x === 0);
   if (zero && lastSentZero) return;
   lastSentZero = zero;
+  if (socketSend({ type: 'twist', lease, twist })) return;
   try {
     await api('/api/twist', { method: 'POST', body: { twist } });
   } catch (e) {
@@ -191,9 +227,11 @@ for (const button of document.querySelectorAll('.key')) {
 }
 
 // ---------------------------------------------------------------------------------------------------------
-// STOP: always visible, always sent (no lease needed), also on Space / Esc.
+// STOP: always visible, always sent (no lease needed), also on Space / Esc; over the socket and HTTP.
 async function stop() {
   releaseAll(false);
+  // Both ways at once: the socket is quickest, HTTP works when the socket is down.
+  socketSend({ type: 'stop' });
   try {
     await api('/api/stop', { method: 'POST', body: {} });
     say('Stopped.');

@@ -13,11 +13,25 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <mutex>
 
 namespace pivot::sim {
 namespace {
+
+// MuJoCo's own handlers write MUJOCO_LOG.TXT into the working directory, and its error handler prints
+// "Press Enter to exit" and waits on stdin. pivot's: a warning goes to the log (stderr), an error becomes
+// a SimError (issue 14).
+void onMujocoWarning(const char* message) { std::fprintf(stderr, "pivot sim: MuJoCo warning: %s\n", message); }
+[[noreturn]] void onMujocoError(const char* message) { throw SimError(std::string("MuJoCo error: ") + message); }
+void installMujocoHandlers() {
+  static std::once_flag once;
+  std::call_once(once, [] {
+    mju_user_warning = onMujocoWarning;
+    mju_user_error = onMujocoError;
+  });
+}
 
 constexpr int kInstruments = 2;
 
@@ -233,6 +247,7 @@ struct Simulation::Impl {
   }
 
   void loadMujoco() {
+    installMujocoHandlers();
     // MuJoCo 2.2 loads XML from a (virtual) file: put the text into a VFS, no temporary files.
     mjVFS vfs;
     mj_defaultVFS(&vfs);

@@ -1,5 +1,6 @@
 #include <pivot/vision/camera_model.hpp>
 
+#include <Eigen/LU>
 #include <opencv2/calib3d.hpp>
 #include <yaml-cpp/yaml.h>
 
@@ -52,6 +53,30 @@ std::string formatData(const double* values, int rows, int cols) {
 void writeMatrix(std::ostringstream& out, const char* key, const double* values, int rows, int cols) {
   out << key << ":\n  rows: " << rows << "\n  cols: " << cols << "\n  data: " << formatData(values, rows, cols)
       << "\n";
+}
+
+// What a real camera_info can hold (issue 14: every value is checked, with the reason): image sides up to
+// 16384 px, focal lengths in (0, 1e5] px, the principal point within a few image sizes, K upper triangular
+// with K22 = 1, distortion coefficients of plausible size, R a rotation.
+void checkRanges(const CameraModel& c) {
+  constexpr int kMaxSide = 16384;
+  constexpr double kMaxFocal = 1e5;
+  constexpr double kMaxDistortion = 1e4;
+  auto fail = [](const std::string& what) { throw CameraInfoError("camera_info: " + what); };
+  if (c.width > kMaxSide || c.height > kMaxSide) fail("image size " + std::to_string(c.width) + "x" + std::to_string(c.height) + " over 16384 px");
+  const Eigen::Matrix3d& K = c.K;
+  if (K(0, 0) > kMaxFocal || K(1, 1) > kMaxFocal) fail("focal lengths must lie in (0, 1e5] px");
+  if (std::abs(K(0, 1)) > kMaxFocal) fail("skew K01 out of range");
+  if (K(1, 0) != 0.0 || K(2, 0) != 0.0 || K(2, 1) != 0.0) fail("camera_matrix must be upper triangular with K22 = 1");
+  if (std::abs(K(0, 2)) > 4.0 * c.width || std::abs(K(1, 2)) > 4.0 * c.height) {
+    fail("principal point (" + std::to_string(K(0, 2)) + ", " + std::to_string(K(1, 2)) + ") is far outside the " +
+         std::to_string(c.width) + "x" + std::to_string(c.height) + " image");
+  }
+  if ((c.D.array().abs() > kMaxDistortion).any()) fail("distortion coefficients over 1e4 in magnitude");
+  if (!c.R.allFinite() || (c.R.transpose() * c.R - Eigen::Matrix3d::Identity()).norm() > 1e-3 || c.R.determinant() < 0) {
+    fail("rectification_matrix is not a rotation");
+  }
+  if (!c.P.allFinite() || (c.P.leftCols<3>().array().abs() > 4.0 * kMaxFocal * 4).any()) fail("projection_matrix out of range");
 }
 
 }  // namespace
@@ -136,12 +161,16 @@ CameraModel parseCameraInfo(const std::string& yaml_text) {
   if (!camera.valid()) {
     throw CameraInfoError("camera_info: invalid camera (size must be positive, K finite with fx, fy > 0)");
   }
+  checkRanges(camera);
   return camera;
 }
 
 CameraModel loadCameraInfo(const std::string& path) {
   std::ifstream in(path);
   if (!in) throw CameraInfoError("cannot read camera_info '" + path + "'");
+  in.seekg(0, std::ios::end);
+  if (in.tellg() > std::streampos(1 << 20)) throw CameraInfoError(path + ": camera_info over 1 MiB (refused)");
+  in.seekg(0, std::ios::beg);
   std::ostringstream text;
   text << in.rdbuf();
   try {

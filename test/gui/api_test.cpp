@@ -1,13 +1,14 @@
 // The GUI's HTTP API on the live system (MuJoCo simulator + servo session, as `pivot gui` runs it):
 // each malformed or refused request gets its documented status and changes nothing.
+#include "http_client.hpp"
 #include "http_server.hpp"
 #include "live_system.hpp"
 
 #include <gtest/gtest.h>
-#include <httplib.h>
 
 #include <chrono>
 #include <filesystem>
+#include <map>
 #include <thread>
 
 namespace pivot::gui {
@@ -29,24 +30,37 @@ struct Live {
     server = std::make_unique<GuiServer>(*system, server_options);
     system->start();
     server->start();
-    client = std::make_unique<httplib::Client>("127.0.0.1", server->port());
-    client->set_read_timeout(20, 0);
+    client = std::make_unique<client::HttpClient>(server->port(), "127.0.0.1", 20.0);
   }
   ~Live() {
     server->stop();
     system->shutdown();
   }
 
+  client::Headers lease(const std::string& id) {
+    const auto it = leases.find(id);
+    return it == leases.end() ? client::Headers{} : client::Headers{{"X-Pivot-Lease", it->second}};
+  }
   json state(const std::string& id = "a") {
-    auto r = client->Get("/api/state", {{"X-Pivot-Client", id}});
-    EXPECT_TRUE(r && r->status == 200);
-    return r ? json::parse(r->body) : json();
+    const auto r = client->get("/api/state", lease(id));
+    EXPECT_EQ(r.status, 200);
+    return r ? json::parse(r.body) : json();
   }
-  httplib::Result post(const std::string& path, const json& body, const std::string& id = "a") {
-    return client->Post(path.c_str(), {{"X-Pivot-Client", id}}, body.dump(), "application/json");
+  /// A control request as client @p id: with its lease, claiming one first (as the page does) when it
+  /// has none or it lapsed; a client that cannot claim sends none and is refused.
+  client::HttpReply post(const std::string& path, const json& body, const std::string& id = "a") {
+    return postRaw(path, body.dump(), id);
   }
-  httplib::Result postRaw(const std::string& path, const std::string& body, const std::string& id = "a") {
-    return client->Post(path.c_str(), {{"X-Pivot-Client", id}}, body, "application/json");
+  client::HttpReply postRaw(const std::string& path, const std::string& body, const std::string& id = "a") {
+    client::HttpReply r = client->post(path, body, "application/json", lease(id));
+    if (r.status == 409 && r.json().value("code", "") == "not_controlling" && path != "/api/control/claim") {
+      const auto claimed = client->post("/api/control/claim", "{}", "application/json", lease(id));
+      if (claimed.status != 200) return r;
+      leases[id] = claimed.json()["lease"].get<std::string>();
+      r = client->post(path, body, "application/json", lease(id));
+    }
+    if (path == "/api/control/claim" && r.status == 200) leases[id] = r.json()["lease"].get<std::string>();
+    return r;
   }
   /// Waits (wall clock, generous) until @p predicate holds for the state.
   template <class Predicate>
@@ -63,7 +77,7 @@ struct Live {
   void drive(const std::array<double, 6>& twist, double duration_s, const std::string& id = "a") {
     const auto until = std::chrono::steady_clock::now() + std::chrono::duration<double>(duration_s);
     while (std::chrono::steady_clock::now() < until) {
-      ASSERT_EQ(post("/api/twist", {{"twist", twist}}, id)->status, 200);
+      ASSERT_EQ(post("/api/twist", {{"twist", twist}}, id).status, 200);
       std::this_thread::sleep_for(std::chrono::milliseconds(50));
     }
   }
@@ -74,7 +88,8 @@ struct Live {
 
   std::unique_ptr<LiveSystem> system;
   std::unique_ptr<GuiServer> server;
-  std::unique_ptr<httplib::Client> client;
+  std::unique_ptr<client::HttpClient> client;
+  std::map<std::string, std::string> leases;  ///< client id → lease secret
 };
 
 constexpr std::array<double, 6> kInsert{0, 0, 0.01, 0, 0, 0};
@@ -92,11 +107,11 @@ TEST_F(ApiTest, StartsAtTheTrocarWithImages) {
   EXPECT_TRUE(s["rcm_initialised"]);
   EXPECT_EQ(s["state"], "idle");
   EXPECT_GT(s["camera"]["fps"].get<double>(), 0.0);
-  auto frame = live->client->Get("/api/frame/endoscope.jpg");
+  auto frame = live->client->get("/api/frame/endoscope.jpg");
   ASSERT_TRUE(frame);
-  EXPECT_EQ(frame->status, 200);
-  EXPECT_EQ(frame->get_header_value("Content-Type"), "image/jpeg");
-  EXPECT_GT(frame->body.size(), 1000u);
+  EXPECT_EQ(frame.status, 200);
+  EXPECT_EQ(frame.header("Content-Type"), "image/jpeg");
+  EXPECT_GT(frame.body.size(), 1000u);
 }
 
 TEST_F(ApiTest, BadJsonIsRefusedAndChangesNothing) {
@@ -104,11 +119,11 @@ TEST_F(ApiTest, BadJsonIsRefusedAndChangesNothing) {
   for (const std::string body : {"{", "[]", "{\"twist\": [0, 0]}", "{\"twist\": [0,0,0.01,0,0,null]}", "nonsense"}) {
     auto r = live->postRaw("/api/twist", body);
     ASSERT_TRUE(r);
-    EXPECT_EQ(r->status, 400) << body;
-    EXPECT_EQ(json::parse(r->body).value("code", ""), body == "{" || body == "nonsense" ? "bad_json" : (body == "[]" ? "bad_json" : "bad_twist"));
+    EXPECT_EQ(r.status, 400) << body;
+    EXPECT_EQ(json::parse(r.body).value("code", ""), body == "{" || body == "nonsense" ? "bad_json" : (body == "[]" ? "bad_json" : "bad_twist"));
   }
-  EXPECT_EQ(live->postRaw("/api/execute", "{\"target\": }")->status, 400);
-  EXPECT_EQ(live->postRaw("/api/capture", "{\"x\": 1}")->status, 400);
+  EXPECT_EQ(live->postRaw("/api/execute", "{\"target\": }").status, 400);
+  EXPECT_EQ(live->postRaw("/api/capture", "{\"x\": 1}").status, 400);
   // Nothing moved, nothing was captured.
   const json after = live->state();
   EXPECT_EQ(Live::essentials(after), before);
@@ -120,18 +135,18 @@ TEST_F(ApiTest, UnknownVertexIsRefusedAndChangesNothing) {
   // port (no field-of-view circle to find): insert 3 cm first, as the paper's protocol does.
   live->drive(kInsert, 3.0);
   auto captured = live->post("/api/capture", json::object());
-  ASSERT_EQ(captured->status, 200) << captured->body;
+  ASSERT_EQ(captured.status, 200) << captured.body;
   const json before = Live::essentials(live->state());
   auto r = live->post("/api/execute", {{"target", 4242}});
   ASSERT_TRUE(r);
-  EXPECT_EQ(r->status, 404);
-  EXPECT_EQ(json::parse(r->body)["code"], "unknown_vertex");
-  EXPECT_EQ(live->client->Get("/api/views/4242.png")->status, 404);
+  EXPECT_EQ(r.status, 404);
+  EXPECT_EQ(json::parse(r.body)["code"], "unknown_vertex");
+  EXPECT_EQ(live->client->get("/api/views/4242.png").status, 404);
   EXPECT_EQ(Live::essentials(live->state()), before);
 }
 
 TEST_F(ApiTest, SecondControllingClientIsViewOnly) {
-  ASSERT_EQ(live->post("/api/control/claim", json::object(), "a")->status, 200);
+  ASSERT_EQ(live->post("/api/control/claim", json::object(), "a").status, 200);
   live->waitFor([](const json& s) { return !s["velocity"]["moving"].get<bool>(); }, 5.0);
   const json before = Live::essentials(live->state("b"));
   for (const auto& [path, body] : std::vector<std::pair<std::string, json>>{
@@ -143,8 +158,8 @@ TEST_F(ApiTest, SecondControllingClientIsViewOnly) {
            {"/api/control/claim", json::object()}}) {
     auto r = live->post(path, body, "b");
     ASSERT_TRUE(r);
-    EXPECT_EQ(r->status, 409) << path;
-    EXPECT_EQ(json::parse(r->body)["code"], "not_controlling") << path;
+    EXPECT_EQ(r.status, 409) << path;
+    EXPECT_EQ(json::parse(r.body)["code"], "not_controlling") << path;
   }
   const json after = live->state("b");
   EXPECT_EQ(Live::essentials(after), before);
@@ -152,12 +167,12 @@ TEST_F(ApiTest, SecondControllingClientIsViewOnly) {
   EXPECT_TRUE(after["control"]["held"]);
   EXPECT_FALSE(after["velocity"]["moving"]);
   // STOP from the view-only client is accepted.
-  EXPECT_EQ(live->post("/api/stop", json::object(), "b")->status, 200);
+  EXPECT_EQ(live->post("/api/stop", json::object(), "b").status, 200);
 }
 
 TEST_F(ApiTest, DeadManStopsTeleoperationWithinTwoTenthsOfASecond) {
   const double before = live->state()["sim_time_s"].get<double>();
-  ASSERT_EQ(live->post("/api/twist", {{"twist", kInsert}})->status, 200);
+  ASSERT_EQ(live->post("/api/twist", {{"twist", kInsert}}).status, 200);
   // The client now goes silent: no refresh, no release.
   const json moving = live->waitFor([](const json& s) { return s["velocity"]["moving"].get<bool>(); }, 5.0);
   ASSERT_TRUE(moving["velocity"]["moving"]) << "the twist never moved the arm: " << moving.dump();
@@ -172,8 +187,8 @@ TEST_F(ApiTest, DeadManStopsTeleoperationWithinTwoTenthsOfASecond) {
 }
 
 TEST_F(ApiTest, StopAlwaysWorksAndZeroesVelocity) {
-  ASSERT_EQ(live->post("/api/twist", {{"twist", kInsert}})->status, 200);
-  ASSERT_EQ(live->post("/api/stop", json::object(), "someone-else")->status, 200);
+  ASSERT_EQ(live->post("/api/twist", {{"twist", kInsert}}).status, 200);
+  ASSERT_EQ(live->post("/api/stop", json::object(), "someone-else").status, 200);
   const json s = live->waitFor([](const json& s) { return s["velocity"]["qd_norm"].get<double>() == 0.0; }, 5.0);
   EXPECT_EQ(s["velocity"]["qd_norm"].get<double>(), 0.0);
   EXPECT_EQ(s["state"], "idle");
@@ -186,7 +201,7 @@ TEST(ApiFaultTest, ExecuteWhileAFaultIsActiveIsRefused) {
   Live live(params);
   live.waitFor([](const json& s) { return s["camera"]["fps"].get<double>() > 0; });
   // Teleoperate until the session faults (its twists are then refused).
-  for (int i = 0; i < 60 && live.post("/api/twist", {{"twist", {0, 0, 0.01, 0, 0.1, 0}}})->status == 200; ++i) {
+  for (int i = 0; i < 60 && live.post("/api/twist", {{"twist", {0, 0, 0.01, 0, 0.1, 0}}}).status == 200; ++i) {
     std::this_thread::sleep_for(std::chrono::milliseconds(50));
   }
   const json fault = live.waitFor([](const json& s) { return s["state"] == "fault"; }, 10.0);
@@ -197,11 +212,11 @@ TEST(ApiFaultTest, ExecuteWhileAFaultIsActiveIsRefused) {
   const json before = Live::essentials(fault);
   auto execute = live.post("/api/execute", {{"target", 0}});
   ASSERT_TRUE(execute);
-  EXPECT_EQ(execute->status, 409);
-  EXPECT_EQ(json::parse(execute->body)["code"], "fault_active");
+  EXPECT_EQ(execute.status, 409);
+  EXPECT_EQ(json::parse(execute.body)["code"], "fault_active");
   auto twist = live.post("/api/twist", {{"twist", kInsert}});
-  EXPECT_EQ(twist->status, 409);
-  EXPECT_EQ(json::parse(twist->body)["code"], "fault_active");
+  EXPECT_EQ(twist.status, 409);
+  EXPECT_EQ(json::parse(twist.body)["code"], "fault_active");
   const json after = live.state();
   EXPECT_EQ(Live::essentials(after), before);
   EXPECT_EQ(after["velocity"]["qd_norm"].get<double>(), 0.0);

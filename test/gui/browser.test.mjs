@@ -50,7 +50,7 @@ const baseUrl = await new Promise((resolve, reject) => {
 step(`pivot gui at ${baseUrl}`);
 
 async function api(p, { method = 'GET', body, auth = true } = {}) {
-  const headers = { 'X-Pivot-Client': 'browser-test-observer' };
+  const headers = {};
   if (auth) headers.Authorization = `Bearer ${token}`;
   if (body !== undefined) headers['Content-Type'] = 'application/json';
   const r = await fetch(baseUrl + p, { method, headers, body: body === undefined ? undefined : JSON.stringify(body) });

@@ -90,3 +90,6 @@ if(TARGET pivot::control)
   pivot_cli_data_test(homography_task_error laparoscopy/sequence_240x320 PASS "\"e_v\":\\[[^]]+\\],\"e_w\":\\["
     COMMAND pivot homography --json --K 386.172,390.572,164.881,135.814 ${seq}/frame_00.png ${seq}/frame_01.png)
 endif()
+
+# camera_info reader under bad input: range checks and seeded mutation (issue 14).
+pivot_add_test(NAME test_vision_camera_info_fuzz SOURCES test_camera_info_fuzz.cpp LIBS pivot::vision)

@@ -2,7 +2,8 @@
 /// @file
 /// The graph of stored views (paper Fig. pipe): a vertex per captured view, edges between views that can
 /// be related by one homography, Dijkstra at constant edge cost (Boost.Graph). Saved as a folder of PNGs
-/// plus graph.json, written atomically.
+/// plus graph.json, written atomically: every file is created exclusively without following links
+/// (O_EXCL | O_NOFOLLOW) in the graph folder, and graph.json is renamed into place last.
 
 #include <pivot/vision/homography.hpp>
 
@@ -43,6 +44,18 @@ struct Edge {
   double cost = 1.0;  ///< Dijkstra edge cost (constant 1 for verified edges)
 };
 
+/// What load() accepts beyond the file's own consistency: the robot's joints and the camera's range.
+/// Every value of graph.json is checked; a graph that breaks any of these is refused whole.
+struct GraphLimits {
+  /// Joint vectors must have this many entries (-1: any length, 1…64).
+  int dof = -1;
+  /// When not empty (size dof): each joint position must lie in [q_min_i, q_max_i] (rad or m).
+  Eigen::VectorXd q_min, q_max;
+  double max_focal_px = 1e5;  ///< fx, fy in (0, max_focal_px]
+  int max_image_side_px = 8192;
+  int max_views = 10000;
+};
+
 class ViewGraph {
  public:
   ViewGraph();
@@ -69,9 +82,12 @@ class ViewGraph {
 
   /// Writes DIR/view_NNN.png + DIR/graph.json into a temporary folder, then renames it over @p dir.
   void save(const std::string& dir) const;
-  /// Loads a graph saved by save(); refuses (GraphError) a corrupt or incomplete folder.
-  /// Features are recomputed with @p estimator.
-  static ViewGraph load(const std::string& dir, const vision::HomographyEstimator& estimator);
+  /// Loads a graph saved by save(); refuses (GraphError, saying which value) a corrupt, incomplete or
+  /// out-of-range folder: finite K with positive focal lengths in range, joint vectors of @p limits' DOF
+  /// inside its limits, integers in range (no wrap-around), edges between existing vertices, images of
+  /// the recorded size (checked in the PNG header before decoding). Features are recomputed with
+  /// @p estimator. Nothing is changed on failure: the caller keeps the graph it has.
+  static ViewGraph load(const std::string& dir, const vision::HomographyEstimator& estimator, const GraphLimits& limits = {});
 
  private:
   struct Impl;
