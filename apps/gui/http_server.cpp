@@ -319,7 +319,11 @@ class GuiServer::Impl::HttpSession : public std::enable_shared_from_this<HttpSes
   void pushFrame(const std::shared_ptr<const EncodedFrame>& frame);
   /// The socket moves to a WebSocket session; this session stops counting the connection.
   tcp::socket releaseSocket() {
-    counted_ = false;
+    if (counted_) {  // the WebSocket session counts the connection from now on
+      server_.leave(address_);
+      --server_.connections;
+      counted_ = false;
+    }
     return stream_.release_socket();
   }
   const std::string& address() const { return address_; }

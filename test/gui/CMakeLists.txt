@@ -16,3 +16,9 @@ if(PIVOT_NODE AND PIVOT_CHROMIUM AND EXISTS "${PROJECT_SOURCE_DIR}/web/node_modu
 else()
   message(WARNING "gui.browser test not registered: needs node, chromium and web/node_modules (scripts/setup)")
 endif()
+
+# STOP under the attack mixes on the live system, bounded: half scale, 5 STOPs per mix (about 20 s).
+# Fails only when a STOP is not answered (latency figures: README, `pivot gui-load --attacks`).
+add_test(NAME gui.load_attacks COMMAND pivot gui-load --attacks --attack-scale 0.5 --stops 5 --seconds 1 --no-realtime)
+set_tests_properties(gui.load_attacks PROPERTIES LABELS integration TIMEOUT 300
+  ENVIRONMENT "PIVOT_MODELS_DIR=${PIVOT_MODELS_SOURCE_DIR};PIVOT_WEB_DIR=${PROJECT_SOURCE_DIR}/web")

@@ -8,6 +8,8 @@
 
 #include <chrono>
 #include <filesystem>
+#include <fstream>
+#include <functional>
 #include <map>
 #include <thread>
 
@@ -23,6 +25,7 @@ struct Live {
     LiveOptions options;
     options.session = session;
     options.graph_dir = (fs::temp_directory_path() / ("pivot-gui-api-" + std::to_string(::getpid()))).string();
+    graph_dir = options.graph_dir;
     options.load_graph_at_start = false;
     system = std::make_unique<LiveSystem>(options);
     ServerOptions server_options;
@@ -90,6 +93,7 @@ struct Live {
   std::unique_ptr<GuiServer> server;
   std::unique_ptr<client::HttpClient> client;
   std::map<std::string, std::string> leases;  ///< client id → lease secret
+  std::string graph_dir;
 };
 
 constexpr std::array<double, 6> kInsert{0, 0, 0.01, 0, 0, 0};
@@ -143,6 +147,30 @@ TEST_F(ApiTest, UnknownVertexIsRefusedAndChangesNothing) {
   EXPECT_EQ(json::parse(r.body)["code"], "unknown_vertex");
   EXPECT_EQ(live->client->get("/api/views/4242.png").status, 404);
   EXPECT_EQ(Live::essentials(live->state()), before);
+}
+
+// Why (issue 14): "load accepts K = 1e308, joint vectors of any length, and integers that wrap at 2^32".
+// A tampered graph.json is refused and the graph in use stays.
+TEST_F(ApiTest, TamperedGraphFileIsRefusedKeepingTheLoadedGraph) {
+  live->drive(kInsert, 1.0);
+  if (live->post("/api/capture", json::object()).status != 200) GTEST_SKIP() << "no view could be captured here";
+  ASSERT_EQ(live->post("/api/graph/save", json::object()).status, 200);
+  const json before = json::parse(live->client->get("/api/graph").body);
+  ASSERT_FALSE(before["views"].empty());
+  const fs::path index = fs::path(live->graph_dir) / "graph.json";
+  json doc = json::parse(std::ifstream(index));
+  for (const auto& tamper : std::vector<std::function<void(json&)>>{
+           [](json& d) { d["views"][0]["K"][0] = 1e308; },
+           [](json& d) { d["views"][0]["joint_positions"].push_back(0.0); },
+           [](json& d) { d["views"][0]["id"] = 4294967296ULL; }}) {
+    json bad = doc;
+    tamper(bad);
+    std::ofstream(index, std::ios::trunc) << bad.dump();
+    const auto r = live->post("/api/graph/load", json::object());
+    EXPECT_EQ(r.status, 409) << r.body;
+    EXPECT_EQ(r.json().value("code", ""), "load_failed");
+    EXPECT_EQ(json::parse(live->client->get("/api/graph").body), before);
+  }
 }
 
 TEST_F(ApiTest, SecondControllingClientIsViewOnly) {

@@ -457,6 +457,9 @@ TEST_F(HttpServerTest, LosingTheControllingWebSocketStops) {
   viewer.drop();
   std::this_thread::sleep_for(std::chrono::milliseconds(200));
   EXPECT_TRUE(backend.taken().empty());
+  // Closed sockets are no longer counted (the per-address cap would otherwise fill up).
+  std::this_thread::sleep_for(std::chrono::milliseconds(100));
+  EXPECT_EQ(server->connections(), 0);
   // Cross-origin sockets are refused.
   client::WsClient cross;
   EXPECT_THROW(cross.connect(server->port(), "/api/ws", {{"Origin", "http://evil.example"}}), std::runtime_error);
