@@ -16,7 +16,7 @@ target_include_directories(pivot_gui_client PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(pivot_gui_client PUBLIC nlohmann_json::nlohmann_json Threads::Threads PRIVATE Boost::headers pivot_options)
 
 add_library(pivot_gui STATIC live_system.cpp)
-target_link_libraries(pivot_gui PUBLIC pivot_gui_http pivot::servo pivot::sim ${OpenCV_LIBS} PRIVATE pivot_options)
+target_link_libraries(pivot_gui PUBLIC pivot_gui_http pivot::runtime pivot::servo pivot::sim ${OpenCV_LIBS} PRIVATE pivot_options)
 
 target_link_libraries(pivot PRIVATE pivot_gui pivot_gui_client)
 
