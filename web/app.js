@@ -141,7 +141,7 @@ function renderControl(holder) {
 $('take-control').addEventListener('click', claimControl);
 
 // ---------------------------------------------------------------------------------------------------------
-// Teleoperation in the camera frame, the authors' keys (reference §5): w/s = ω_x ±, a/d = ω_y ∓,
+// Teleoperation in the camera frame, the authors' keys (docs/method.md §teleoperation): w/s = ω_x ±, a/d = ω_y ∓,
 // ←/→ = ω_z ∓, ↑/↓ = v_z ±. Move while held, stop on release; the twist is re-sent every 50 ms so the
 // server's 0.2 s dead-man keeps it alive only while this page is alive.
 const ANGULAR = 0.1;   // rad/s (the authors' 0.1)

@@ -1,6 +1,7 @@
 // The view graph's files under attack (issue 14): save never writes through a planted link, load checks
 // every value of graph.json and refuses the graph whole, and a seeded mutation run of graph.json never
 // crashes the loader. Each test names the failure of the earlier code it reproduces.
+#include <pivot/robot/endoscope.hpp>
 #include <pivot/servo/view_graph.hpp>
 
 #include <gtest/gtest.h>
@@ -117,6 +118,10 @@ TEST_F(GraphFiles, LoadChecksEveryValue) {
   expectRefused(with([](json& d) { d["views"][0]["image"] = ".hidden.png"; }), "outside the folder");
   expectRefused(with([](json& d) { d["views"] = json::object(); }), "not an array");
   expectRefused(json::array(), "not a JSON object");
+  // pivot's own arm: 7 joints and its URDF limits.
+  const GraphLimits lbr = GraphLimits::forRobot(robot::loadEndoscopeRobot(robot::defaultUrdfPath(), robot::tiltEndoscope()));
+  EXPECT_EQ(lbr.dof, 7);
+  expectRefused(with([](json& d) { d["views"][0]["joint_positions"][0] = 3.2; }), "outside its limits", lbr);
   // The good file with the robot's limits loads.
   std::ofstream(dir / "graph.json", std::ios::trunc) << good.dump();
   EXPECT_EQ(ViewGraph::load(dir.string(), estimator, robot).numViews(), 2);

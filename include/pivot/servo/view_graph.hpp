@@ -5,6 +5,7 @@
 /// plus graph.json, written atomically: every file is created exclusively without following links
 /// (O_EXCL | O_NOFOLLOW) in the graph folder, and graph.json is renamed into place last.
 
+#include <pivot/robot/robot_model.hpp>
 #include <pivot/vision/homography.hpp>
 
 #include <Eigen/Core>
@@ -54,6 +55,15 @@ struct GraphLimits {
   double max_focal_px = 1e5;  ///< fx, fy in (0, max_focal_px]
   int max_image_side_px = 8192;
   int max_views = 10000;
+
+  /// The DOF and position limits of @p model (what a program that drives that robot passes to load()).
+  static GraphLimits forRobot(const robot::RobotModel& model) {
+    GraphLimits limits;
+    limits.dof = model.nq();
+    limits.q_min = model.positionLower();
+    limits.q_max = model.positionUpper();
+    return limits;
+  }
 };
 
 class ViewGraph {
