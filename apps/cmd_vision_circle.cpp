@@ -64,12 +64,16 @@ int runCircle(const CircleOptions& options) {
     out["radius"] = d.circle.radius;
     out["illumination"] = d.illumination;
     out["accepted"] = d.accepted;
+    out["residual_px"] = d.residual_px;
+    out["confidence"] = d.confidence;
+    out["arc_deg"] = d.arc_deg;
     if (options.json) {
       std::cout << out.dump() << "\n";
     } else if (d.found) {
-      std::printf("%s: centre (%.2f, %.2f) px, radius %.2f px, illumination %.4f, %s\n", file.c_str(),
-                  d.circle.center_x, d.circle.center_y, d.circle.radius, d.illumination,
-                  d.accepted ? "accepted" : "not accepted (illumination below threshold)");
+      std::printf("%s: centre (%.2f, %.2f) px, radius %.2f px, residual %.2f px, confidence %.2f, arc %.0f deg, "
+                  "illumination %.4f, %s\n",
+                  file.c_str(), d.circle.center_x, d.circle.center_y, d.circle.radius, d.residual_px, d.confidence,
+                  d.arc_deg, d.illumination, d.accepted ? "accepted" : "not accepted (low confidence or fill)");
     } else {
       std::printf("%s: no field-of-view circle found\n", file.c_str());
     }
@@ -90,7 +94,8 @@ const Command circle_command{
                      "detect on a copy whose larger side is at most this (default 0: full resolution)")
           ->check(CLI::NonNegativeNumber);
       app.add_flag("--json", options->json,
-                   "one JSON object per image per line: file, center_x, center_y, radius, illumination, accepted");
+                   "one JSON object per image per line: file, center_x, center_y, radius, illumination, accepted, "
+                   "residual_px, confidence, arc_deg");
       return [options] { return runCircle(*options); };
     }};
 
