@@ -4,7 +4,11 @@
 #include <opencv2/features2d.hpp>
 #include <opencv2/imgproc.hpp>
 
+#include <Eigen/LU>
+#include <Eigen/SVD>
+
 #include <algorithm>
+#include <limits>
 #include <cmath>
 #include <stdexcept>
 
@@ -28,8 +32,8 @@ int normFor(Detector detector) { return detector == Detector::Sift ? cv::NORM_L2
 double cross(const Eigen::Vector2d& a, const Eigen::Vector2d& b) { return a.x() * b.y() - a.y() * b.x(); }
 
 /// G must map the target image to a convex, positively oriented quadrilateral in front of the camera,
-/// with an area within a factor of 50 of the original.
-bool plausible(const Eigen::Matrix3d& G, cv::Size size) {
+/// with an area within a factor of max_scale² of the original.
+bool plausible(const Eigen::Matrix3d& G, cv::Size size, double max_scale) {
   if (!G.allFinite()) return false;
   const double w = size.width, h = size.height;
   const Eigen::Vector3d corners[4] = {{0, 0, 1}, {w, 0, 1}, {w, h, 1}, {0, h, 1}};
@@ -48,7 +52,15 @@ bool plausible(const Eigen::Matrix3d& G, cv::Size size) {
   }
   area *= 0.5;
   const double ratio = area / (w * h);
-  return ratio > 1.0 / 50.0 && ratio < 50.0 && std::isfinite(ratio);
+  const double s2 = max_scale * max_scale;
+  return ratio > 1.0 / s2 && ratio < s2 && std::isfinite(ratio);
+}
+
+Eigen::Matrix3d toEigen(const cv::Mat& G) {
+  Eigen::Matrix3d G_e;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) G_e(r, c) = G.at<double>(r, c);
+  return G_e;
 }
 
 }  // namespace
@@ -78,6 +90,13 @@ const char* toString(HomographyStatus status) {
     case HomographyStatus::TooFewInliers: return "too_few_inliers";
     case HomographyStatus::Degenerate: return "degenerate";
     case HomographyStatus::DetectorMismatch: return "detector_mismatch";
+    case HomographyStatus::LowInlierRatio: return "low_inlier_ratio";
+    case HomographyStatus::PoorCoverage: return "poor_coverage";
+    case HomographyStatus::IllConditioned: return "ill_conditioned";
+    case HomographyStatus::Implausible: return "implausible";
+    case HomographyStatus::Inconsistent: return "inconsistent";
+    case HomographyStatus::RefinementFailed: return "refinement_failed";
+    case HomographyStatus::NoTarget: return "no_target";
   }
   return "unknown";
 }
@@ -125,7 +144,8 @@ ViewFeatures HomographyEstimator::describe(const cv::Mat& image, const cv::Mat& 
   return features;
 }
 
-HomographyResult HomographyEstimator::estimate(const ViewFeatures& target, const ViewFeatures& current) const {
+HomographyResult HomographyEstimator::estimate(const ViewFeatures& target, const ViewFeatures& current,
+                                              Correspondences* inliers) const {
   HomographyResult result;
   if (target.image_size.empty() || current.image_size.empty()) {
     result.status = HomographyStatus::InvalidImage;
@@ -160,11 +180,79 @@ HomographyResult HomographyEstimator::estimate(const ViewFeatures& target, const
       p_target.push_back(target.keypoints[static_cast<std::size_t>(pair[0].queryIdx)].pt);
       p_current.push_back(current.keypoints[static_cast<std::size_t>(pair[0].trainIdx)].pt);
     }
-    result.matches = static_cast<int>(p_target.size());
-    if (result.matches < min_matches) {
+    const int matches = static_cast<int>(p_target.size());
+    if (matches < min_matches) {
+      result.matches = matches;
       result.status = HomographyStatus::TooFewMatches;
       return result;
     }
+    std::vector<unsigned char> mask;
+    HomographyResult fitted = estimateFromPoints(p_target, p_current, target.image_size, inliers ? &mask : nullptr);
+    if (inliers) {
+      inliers->target.clear();
+      inliers->current.clear();
+      for (std::size_t i = 0; i < mask.size(); ++i) {
+        if (!mask[i]) continue;
+        inliers->target.push_back(p_target[i]);
+        inliers->current.push_back(p_current[i]);
+      }
+    }
+    fitted.target_features = result.target_features;
+    fitted.current_features = result.current_features;
+    return fitted;
+  } catch (const cv::Exception&) {
+    result.status = HomographyStatus::Degenerate;
+    result.G.setIdentity();
+  } catch (const std::bad_alloc&) {
+    result.status = HomographyStatus::Degenerate;
+    result.G.setIdentity();
+  }
+  return result;
+}
+
+void HomographyEstimator::verify(const Eigen::Matrix3d& G, const std::vector<cv::Point2f>& target_inliers,
+                                 cv::Size target_size, HomographyResult& result) const {
+  // docs/method.md §homography-verification: each check scales with the image (ratios and areas).
+  result.inlier_ratio = result.matches > 0 ? static_cast<double>(result.inliers) / result.matches : 0.0;
+  result.coverage = 0.0;
+  if (target_inliers.size() >= 3) {
+    std::vector<cv::Point2f> hull;
+    cv::convexHull(target_inliers, hull);
+    result.coverage = cv::contourArea(hull) / (static_cast<double>(target_size.width) * target_size.height);
+  }
+  result.condition = normalisedCondition(G, target_size);
+  if (!G.allFinite()) {
+    result.status = HomographyStatus::Degenerate;
+  } else if (result.inliers < std::max(4, params_.min_inliers)) {
+    result.status = HomographyStatus::TooFewInliers;
+  } else if (result.inlier_ratio < params_.min_inlier_ratio) {
+    result.status = HomographyStatus::LowInlierRatio;
+  } else if (result.coverage < params_.min_coverage) {
+    result.status = HomographyStatus::PoorCoverage;
+  } else if (!(result.condition <= params_.max_condition)) {
+    result.status = HomographyStatus::IllConditioned;
+  } else if (!plausible(G, target_size, params_.max_scale_change)) {
+    result.status = HomographyStatus::Implausible;
+  } else {
+    result.status = HomographyStatus::Ok;
+  }
+}
+
+HomographyResult HomographyEstimator::estimateFromPoints(const std::vector<cv::Point2f>& p_target,
+                                                         const std::vector<cv::Point2f>& p_current,
+                                                         cv::Size target_size,
+                                                         std::vector<unsigned char>* inlier_out) const {
+  HomographyResult result;
+  result.matches = static_cast<int>(p_target.size());
+  if (target_size.empty() || p_target.size() != p_current.size()) {
+    result.status = HomographyStatus::InvalidImage;
+    return result;
+  }
+  if (result.matches < std::max(4, params_.min_matches)) {
+    result.status = HomographyStatus::TooFewMatches;
+    return result;
+  }
+  try {
     std::vector<unsigned char> inlier_mask;
     const int method = params_.use_magsac ? cv::USAC_MAGSAC : cv::RANSAC;
     const cv::Mat G = cv::findHomography(p_target, p_current, method, params_.ransac_threshold_px, inlier_mask,
@@ -174,35 +262,31 @@ HomographyResult HomographyEstimator::estimate(const ViewFeatures& target, const
       return result;
     }
     result.inliers = cv::countNonZero(inlier_mask);
-    if (result.inliers < std::max(4, params_.min_inliers)) {
-      result.status = HomographyStatus::TooFewInliers;
-      return result;
-    }
-    Eigen::Matrix3d G_e;
-    for (int r = 0; r < 3; ++r)
-      for (int c = 0; c < 3; ++c) G_e(r, c) = G.at<double>(r, c);
+    Eigen::Matrix3d G_e = toEigen(G);
     if (!G_e.allFinite() || std::abs(G_e(2, 2)) < 1e-12) {
       result.status = HomographyStatus::Degenerate;
       return result;
     }
     G_e /= G_e(2, 2);
-    if (!plausible(G_e, target.image_size)) {
-      result.status = HomographyStatus::Degenerate;
-      return result;
-    }
-    // MPD: mean raw displacement of the inlier pairs and its (population) std (reference §2.1).
+    std::vector<cv::Point2f> target_inliers;
+    target_inliers.reserve(static_cast<std::size_t>(result.inliers));
     double sum = 0.0, sum_sq = 0.0;
     for (std::size_t i = 0; i < p_target.size(); ++i) {
       if (!inlier_mask[i]) continue;
+      target_inliers.push_back(p_target[i]);
+      // MPD: raw displacement of the inlier pairs and its (population) std (reference §2.1)
       const double d = cv::norm(p_target[i] - p_current[i]);
       sum += d;
       sum_sq += d * d;
     }
+    verify(G_e, target_inliers, target_size, result);
+    if (inlier_out) *inlier_out = std::move(inlier_mask);
+    if (!result.ok()) return result;
     const double n = result.inliers;
     result.mpd_px = sum / n;
     result.mpd_std_px = std::sqrt(std::max(0.0, sum_sq / n - result.mpd_px * result.mpd_px));
+    result.servo_mpd_px = gridDisplacement(G_e, target_size);
     result.G = G_e;
-    result.status = HomographyStatus::Ok;
   } catch (const cv::Exception&) {
     result.status = HomographyStatus::Degenerate;
     result.G.setIdentity();
@@ -211,6 +295,43 @@ HomographyResult HomographyEstimator::estimate(const ViewFeatures& target, const
     result.G.setIdentity();
   }
   return result;
+}
+
+double gridDisplacement(const Eigen::Matrix3d& G, cv::Size size) {
+  if (!G.allFinite()) return 1e30;
+  constexpr int nx = 16, ny = 12;
+  double sum = 0.0;
+  for (int j = 0; j < ny; ++j)
+    for (int i = 0; i < nx; ++i) {
+      const Eigen::Vector3d x((i + 0.5) * size.width / nx - 0.5, (j + 0.5) * size.height / ny - 0.5, 1.0);
+      const Eigen::Vector3d y = G * x;
+      if (!(std::abs(y.z()) > 1e-12)) return 1e30;
+      sum += (y.head<2>() / y.z() - x.head<2>()).norm();
+    }
+  return sum / (nx * ny);
+}
+
+double cornerDistance(const Eigen::Matrix3d& A, const Eigen::Matrix3d& B, cv::Size size) {
+  const double w = size.width, h = size.height;
+  double sum = 0.0;
+  for (const Eigen::Vector3d& c : {Eigen::Vector3d(0, 0, 1), Eigen::Vector3d(w, 0, 1), Eigen::Vector3d(w, h, 1),
+                                  Eigen::Vector3d(0, h, 1)}) {
+    const Eigen::Vector3d a = A * c, b = B * c;
+    sum += (a.head<2>() / a.z() - b.head<2>() / b.z()).norm();
+  }
+  return sum / 4.0;
+}
+
+double normalisedCondition(const Eigen::Matrix3d& G, cv::Size size) {
+  if (!G.allFinite()) return std::numeric_limits<double>::infinity();
+  const double s = 0.5 * std::hypot(size.width, size.height);
+  Eigen::Matrix3d T;  // normalised → pixels
+  T << s, 0, 0.5 * size.width, 0, s, 0.5 * size.height, 0, 0, 1;
+  Eigen::Matrix3d N = T.inverse() * G * T;
+  if (std::abs(N(2, 2)) < 1e-12) return std::numeric_limits<double>::infinity();
+  N /= N(2, 2);
+  const Eigen::Vector3d sv = Eigen::JacobiSVD<Eigen::Matrix3d>(N).singularValues();
+  return sv(2) > 0.0 ? sv(0) / sv(2) : std::numeric_limits<double>::infinity();
 }
 
 }  // namespace pivot::vision

@@ -3,6 +3,8 @@ pivot_add_test(NAME test_vision
   LIBS pivot::vision)
 # Field-of-view circle on synthetic variants of the shared images (seconds).
 pivot_add_test(NAME test_vision_circle_variants SOURCES test_fov_circle_variants.cpp LIBS pivot::vision)
+# Verified homographies, direct refinement, target tracking on the shared images (seconds).
+pivot_add_test(NAME test_vision_tracking SOURCES test_tracking_real.cpp LIBS pivot::vision)
 # Real-data suites that take seconds to minutes (53 full-resolution calibration images, 100 warps).
 pivot_add_test(NAME test_vision_real
   SOURCES test_calibration_real.cpp test_fov_circle_real.cpp test_homography_real.cpp

@@ -1,8 +1,11 @@
 #pragma once
 /// @file
 /// Feature-based homography between a stored (target) view and the live (current) view, and the mean
-/// pairwise distance (MPD) of the inlier matches (paper §Processing Pipeline; reference §2.1).
-/// Never throws on the per-frame path: every failure is a status.
+/// pairwise distance (MPD) of the inlier matches (paper §Processing Pipeline; reference §2.1;
+/// docs/method.md §homography-estimation, §homography-verification).
+/// An estimate is usable only if it passes checks that scale with the image: inlier count and ratio,
+/// spatial coverage of the inliers over the image, conditioning and plausibility of G; each failure has its
+/// own status. Never throws on the per-frame path: every failure is a status.
 
 #include <Eigen/Core>
 #include <opencv2/core.hpp>
@@ -24,7 +27,11 @@ struct HomographyParams {
   double ransac_threshold_px = 5.0;  ///< reprojection threshold
   bool use_magsac = true;            ///< USAC MAGSAC++ if true, else RANSAC
   int min_matches = 8;               ///< fewer ratio-test matches → TooFewMatches
-  int min_inliers = 8;               ///< fewer inliers → TooFewInliers
+  int min_inliers = 15;              ///< fewer inliers → TooFewInliers
+  double min_inlier_ratio = 0.3;     ///< inliers / matches below this → LowInlierRatio
+  double min_coverage = 0.12;        ///< convex hull of the inliers / target image area below this → PoorCoverage
+  double max_condition = 8.0;        ///< condition number of G in normalised coordinates above this → IllConditioned
+  double max_scale_change = 3.0;     ///< mapped image area outside [1/s², s²] of the original → Implausible
 };
 
 /// Keypoints and descriptors of one image; computed once per stored view and cached.
@@ -41,8 +48,15 @@ enum class HomographyStatus {
   TooFewFeatures,
   TooFewMatches,
   TooFewInliers,
-  Degenerate,       ///< G singular, non-finite or wildly non-rigid
+  Degenerate,       ///< G singular or non-finite
   DetectorMismatch, ///< target and current features from different detectors
+  LowInlierRatio,   ///< inliers / matches too low: the matches are mostly wrong
+  PoorCoverage,     ///< the inliers cover too little of the image: G is extrapolated
+  IllConditioned,   ///< G (normalised) near singular
+  Implausible,      ///< G maps the image to a non-convex, flipped, or far too large / small quadrilateral
+  Inconsistent,     ///< (TargetTracker) disagrees with the previous frame's estimate
+  RefinementFailed, ///< (TargetTracker) the direct refinement diverged from the feature estimate
+  NoTarget,         ///< (TargetTracker) no target view set
 };
 const char* toString(HomographyStatus status);
 
@@ -53,9 +67,31 @@ struct HomographyResult {
   int current_features = 0;
   int matches = 0;      ///< after the ratio test
   int inliers = 0;
-  double mpd_px = 0.0;      ///< mean ‖p_target − p_current‖ over inliers (pixels of the given images)
+  double mpd_px = 0.0;      ///< the paper's MPD: mean ‖p_target − p_current‖ over inliers (pixels of the images)
   double mpd_std_px = 0.0;
+  double inlier_ratio = 0.0;  ///< inliers / matches
+  double coverage = 0.0;      ///< convex hull of the target inliers / target image area
+  double condition = 0.0;     ///< condition number of G in normalised coordinates
+  /// The MPD the servo uses (docs/method.md §mpd): mean ‖G x − x‖ over a regular grid of the target image,
+  /// with the refined G when refined (TargetTracker), else with the feature G. -1 when not ok.
+  double servo_mpd_px = -1.0;
+  bool refined = false;       ///< G is the direct refinement's (TargetTracker)
+  bool tracked = false;       ///< correspondences came from tracking, not from matching (TargetTracker)
   bool ok() const { return status == HomographyStatus::Ok; }
+};
+
+/// Mean displacement ‖G x − x‖ over a 16 × 12 grid of cell centres of an image of @p size (pixels); the
+/// servo's MPD (docs/method.md §mpd). Large for a non-finite G.
+double gridDisplacement(const Eigen::Matrix3d& G, cv::Size size);
+/// Mean distance between the images of the four corners of @p size under A and B (pixels).
+double cornerDistance(const Eigen::Matrix3d& A, const Eigen::Matrix3d& B, cv::Size size);
+/// Condition number of G expressed in coordinates centred on the image and scaled by its half diagonal.
+double normalisedCondition(const Eigen::Matrix3d& G, cv::Size size);
+
+/// Point pairs, target image ↔ current image (pixels).
+struct Correspondences {
+  std::vector<cv::Point2f> target;
+  std::vector<cv::Point2f> current;
 };
 
 class HomographyEstimator {
@@ -65,8 +101,18 @@ class HomographyEstimator {
 
   /// Detects and describes features of a BGR or grey image, only where @p mask is non-zero (if given).
   ViewFeatures describe(const cv::Mat& image, const cv::Mat& mask = cv::Mat()) const;
-  /// G from target to current, matches, inliers and MPD.
-  HomographyResult estimate(const ViewFeatures& target, const ViewFeatures& current) const;
+  /// G from target to current, matches, inliers and MPD; the inlier pairs into @p inliers if given.
+  HomographyResult estimate(const ViewFeatures& target, const ViewFeatures& current,
+                            Correspondences* inliers = nullptr) const;
+  /// G from given correspondences (e.g. tracked points): robust fit, the same verification and MPD.
+  /// @p inlier_mask (optional) receives the inlier flags.
+  HomographyResult estimateFromPoints(const std::vector<cv::Point2f>& p_target,
+                                      const std::vector<cv::Point2f>& p_current, cv::Size target_size,
+                                      std::vector<unsigned char>* inlier_mask = nullptr) const;
+  /// The checks alone on a given G and its inliers (status Ok or the first failing check); fills
+  /// inlier_ratio, coverage, condition of @p result.
+  void verify(const Eigen::Matrix3d& G, const std::vector<cv::Point2f>& target_inliers, cv::Size target_size,
+              HomographyResult& result) const;
 
  private:
   HomographyParams params_;
