@@ -6,6 +6,8 @@
 #include <pivot/vision/homography.hpp>
 #include <pivot/vision/preprocess.hpp>
 #include <pivot/vision/undistort.hpp>
+#include <pivot/vision/direct_alignment.hpp>
+#include <pivot/vision/target_tracker.hpp>
 
 #include <benchmark/benchmark.h>
 #include <opencv2/core.hpp>
@@ -216,6 +218,94 @@ void BM_Stage_MatchHomographyMpd(benchmark::State& state) {
 }
 BENCHMARK(BM_Stage_MatchHomographyMpd)->Arg(static_cast<int>(pv::Detector::Sift))
     ->Arg(static_cast<int>(pv::Detector::Orb))->Arg(static_cast<int>(pv::Detector::Akaze))
+    ->Unit(benchmark::kMillisecond);
+
+void BM_Stage_DirectRefinement(benchmark::State& state) {
+  const Processed& p = processed();
+  if (p.current.empty()) return state.SkipWithError("no processed frame");
+  const pv::HomographyEstimator estimator;
+  const pv::HomographyResult h = estimator.estimate(estimator.describe(p.target), estimator.describe(p.current));
+  if (!h.ok()) return state.SkipWithError("no feature estimate");
+  pv::DirectAligner aligner;
+  aligner.setTarget(p.target);
+  pv::RefineResult r;
+  for (auto _ : state) r = aligner.refine(p.current, h.G);
+  state.counters["iterations"] = r.iterations;
+  state.counters["correction_px"] = r.correction_px;
+  state.SetLabel(pv::toString(r.status));
+}
+BENCHMARK(BM_Stage_DirectRefinement)->Unit(benchmark::kMillisecond);
+
+/// The shared laparoscopy sequence (20 real frames) placed in 1000×1000 tilt-scope raw frames, played
+/// forwards and backwards: a moving scope's live stream; the target is the first frame.
+struct Sequence {
+  std::vector<cv::Mat> raw;
+  bool ok = false;
+  Sequence() {
+    Fixture& f = fixture();
+    if (!f.ok) return;
+    const char* env = std::getenv("PIVOT_BENCH_DATA");
+    const std::filesystem::path data = env && *env ? env : PIVOT_BENCH_DATA_DEFAULT;
+    const pv::Undistorter undistorter(f.camera, 1.0);
+    const pv::Distorter lens(f.camera, undistorter.newCameraMatrix(), f.camera.size());
+    std::vector<cv::Mat> frames;
+    for (int i = 0; i < 20; ++i) {
+      char name[64];
+      std::snprintf(name, sizeof name, "laparoscopy/sequence_240x320/frame_%02d.png", i);
+      const cv::Mat frame = cv::imread((data / name).string(), cv::IMREAD_COLOR);
+      if (frame.empty()) return;
+      frames.push_back(f.render(frame, undistorter.newCameraMatrix(), lens));
+    }
+    for (int i = 0; i < 20; ++i) raw.push_back(frames[static_cast<std::size_t>(i)]);
+    for (int i = 18; i > 0; --i) raw.push_back(frames[static_cast<std::size_t>(i)]);
+    ok = true;
+  }
+};
+const Sequence& sequence() {
+  static Sequence s;
+  return s;
+}
+
+/// Whole per-frame pipeline on real 1000×1000 frames: preprocess + TargetTracker (features every frame,
+/// or tracking with a detection every 15 frames), with or without direct refinement.
+void BM_RealSequence(benchmark::State& state) {
+  const Sequence& s = sequence();
+  if (!s.ok) return state.SkipWithError("sequence not found");
+  const auto detector = static_cast<pv::Detector>(state.range(0));
+  const bool tracking = state.range(1) != 0, refine = state.range(2) != 0;
+  Fixture& f = fixture();
+  pv::Preprocessor pre(f.camera);
+  pv::ProcessedFrame frame;
+  if (pre.process(s.raw.front(), frame) != pv::PreprocessStatus::Ok) return state.SkipWithError("target preprocess");
+  pv::TrackerParams params;
+  params.homography.detector = detector;
+  params.homography.max_features = static_cast<int>(state.range(3));
+  params.tracking_enabled = tracking;
+  params.refine_enabled = refine;
+  pv::TargetTracker tracker(params);
+  tracker.setTarget(frame.image.clone());
+  std::size_t i = 0;
+  int ok = 0, n = 0;
+  for (auto _ : state) {
+    const cv::Mat& raw = s.raw[i++ % s.raw.size()];
+    if (pre.process(raw, frame) != pv::PreprocessStatus::Ok) return state.SkipWithError("preprocess");
+    const pv::HomographyResult h = tracker.update(frame.image);
+    ok += h.ok();
+    ++n;
+  }
+  state.counters["ok_fraction"] = n ? static_cast<double>(ok) / n : 0.0;
+  state.counters["detections"] = tracker.detections();
+  state.counters["tracked"] = tracker.trackedFrames();
+  state.SetLabel(std::string(pv::toString(detector)) + (tracking ? " tracking" : " detect-every-frame") +
+                 (refine ? " +refine" : "") + " cap " + std::to_string(state.range(3)));
+}
+BENCHMARK(BM_RealSequence)
+    ->Args({static_cast<int>(pv::Detector::Sift), 0, 0, 500})
+    ->Args({static_cast<int>(pv::Detector::Sift), 0, 1, 500})
+    ->Args({static_cast<int>(pv::Detector::Sift), 1, 1, 500})
+    ->Args({static_cast<int>(pv::Detector::Sift), 1, 1, 1000})
+    ->Args({static_cast<int>(pv::Detector::Orb), 0, 0, 500})
+    ->Args({static_cast<int>(pv::Detector::Orb), 1, 1, 500})
     ->Unit(benchmark::kMillisecond);
 
 }  // namespace

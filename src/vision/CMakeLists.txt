@@ -1,4 +1,4 @@
-find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d features2d flann video)
+find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs calib3d features2d flann video videoio)
 find_package(yaml-cpp REQUIRED)
 add_library(pivot_vision
   camera_model.cpp
@@ -9,7 +9,8 @@ add_library(pivot_vision
   preprocess.cpp
   homography.cpp
   direct_alignment.cpp
-  target_tracker.cpp)
+  target_tracker.cpp
+  frame_source.cpp)
 add_library(pivot::vision ALIAS pivot_vision)
 target_include_directories(pivot_vision PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)

@@ -105,7 +105,7 @@ bool DirectAligner::setTarget(const cv::Mat& target, const cv::Mat& mask) {
     level.norm_cx = 0.5 * (img.cols - 1);
     level.norm_cy = 0.5 * (img.rows - 1);
     level.norm_scale = 0.5 * std::hypot(img.cols, img.rows);
-    const int step = l == 0 ? std::max(1, params_.sample_step) : 1;
+    const int step = l == 0 ? std::max(1, params_.sample_step) : std::max(1, (params_.sample_step + 1) / 2);
     for (int y = 2; y < img.rows - 2; y += step) {
       for (int x = 2; x < img.cols - 2; x += step) {
         if (!level_mask.empty() && !level_mask.at<unsigned char>(y, x)) continue;

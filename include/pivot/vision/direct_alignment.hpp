@@ -23,12 +23,12 @@ namespace pivot::vision {
 
 struct RefineParams {
   int levels = 2;                 ///< pyramid levels (1 = full resolution only)
-  int max_iterations = 25;        ///< per level
-  int sample_step = 2;            ///< use every n-th target pixel in x and y (full level)
+  int max_iterations = 12;        ///< per level
+  int sample_step = 4;            ///< use every n-th target pixel in x and y (full level; coarse: half of it)
   double min_gradient = 2.0;      ///< target pixels with a weaker gradient (grey levels / px) carry no shape
   double tukey_c = 4.685;         ///< Tukey constant on residual / robust scale
-  double stop_px = 0.005;         ///< stop when the update moves no corner of the image by more than this
-  double max_correction_px = 10.0;  ///< refined vs initial G: larger mean corner change → Diverged
+  double stop_px = 0.01;          ///< stop when the update moves the image corners by less than this (mean)
+  double max_correction_px = 20.0;  ///< refined vs initial G: larger mean corner change → Diverged
   double min_inlier_fraction = 0.4; ///< pixels with non-zero weight / pixels used, below this → Diverged
   double smoothing_sigma_px = 0.8;  ///< Gaussian pre-smoothing at each level
 };
