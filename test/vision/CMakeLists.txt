@@ -1,5 +1,6 @@
 pivot_add_test(NAME test_vision
   SOURCES test_camera_model.cpp test_fov_circle.cpp test_preprocess.cpp test_homography.cpp test_calibration.cpp
+          test_frame_source.cpp
   LIBS pivot::vision)
 # Field-of-view circle on synthetic variants of the shared images (seconds).
 pivot_add_test(NAME test_vision_circle_variants SOURCES test_fov_circle_variants.cpp LIBS pivot::vision)
@@ -25,6 +26,11 @@ pivot_write_pgm(${cli_dir}/tiny.pgm 10 10 200)
 pivot_write_pgm(${cli_dir}/no_pattern/a.pgm 96 64 0)
 pivot_write_pgm(${cli_dir}/no_pattern/b.pgm 96 64 128)
 file(WRITE ${cli_dir}/corrupt.png "this is not a PNG file")
+file(WRITE ${cli_dir}/not_a_video.avi "this is not a video file")
+file(WRITE ${cli_dir}/camera_320x240.yaml
+  "image_width: 320\nimage_height: 240\ncamera_name: sequence\ncamera_matrix:\n  rows: 3\n  cols: 3\n"
+  "  data: [386.172, 0, 164.881, 0, 390.572, 135.814, 0, 0, 1]\ndistortion_model: plumb_bob\n"
+  "distortion_coefficients:\n  rows: 1\n  cols: 5\n  data: [0, 0, 0, 0, 0]\n")
 file(WRITE ${cli_dir}/malformed.yaml "image_width: [1080\ncamera_matrix: {rows: 3\n")
 file(WRITE ${cli_dir}/camera_96x64.yaml
   "image_width: 96\nimage_height: 64\ncamera_name: test\ncamera_matrix:\n  rows: 3\n  cols: 3\n"
@@ -90,6 +96,19 @@ pivot_cli_data_test(circle_calibration_image storz_straight_calibration PASS "\"
   COMMAND pivot circle --json --camera ${calib}/ost.yaml --undistort ${calib}/left-0000.png)
 pivot_cli_data_test(preprocess_calibration_image storz_straight_calibration PASS "\"ok\":true"
   COMMAND pivot preprocess --json --camera ${calib}/ost.yaml ${calib}/left-0000.png --out ${cli_dir}/left-0000-processed.png)
+# pivot track on the shared sequence (processed frames): one JSON line per frame with its keys, then the summary.
+pivot_cli_data_test(track_sequence laparoscopy/sequence_240x320
+  PASS "\"frame\":19,[^\n]*\"ok\":true.*\"frames\":20,\"median_ms\":[0-9.e+-]+,\"ok\":20,\"p95_ms\""
+  COMMAND pivot track --json --processed --camera ${cli_dir}/camera_320x240.yaml --target ${seq}/frame_00.png ${seq})
+pivot_cli_data_test(track_sequence_glob_orb laparoscopy/sequence_240x320 PASS "\"frames\":10,"
+  COMMAND pivot track --json --processed --detector orb --camera ${cli_dir}/camera_320x240.yaml --target ${seq}/frame_00.png "${seq}/frame_0?.png")
+pivot_cli_data_test(track_target_other_size laparoscopy/sequence_240x320 PASS "target .* is 96x64, the camera is 320x240"
+  COMMAND pivot track --processed --camera ${cli_dir}/camera_320x240.yaml --target ${cli_dir}/black.pgm ${seq})
+pivot_cli_test(track_missing_source PASS "no such file or folder" COMMAND pivot track --camera ${cli_dir}/camera_320x240.yaml --target ${cli_dir}/black.pgm ${cli_dir}/nope.avi)
+pivot_cli_test(track_missing_source_fails WILL_FAIL COMMAND pivot track --camera ${cli_dir}/camera_320x240.yaml --target ${cli_dir}/black.pgm ${cli_dir}/nope.avi)
+pivot_cli_test(track_unreadable_video PASS "cannot open video|has no readable frame" COMMAND pivot track --camera ${cli_dir}/camera_320x240.yaml --target ${cli_dir}/black.pgm ${cli_dir}/not_a_video.avi)
+pivot_cli_test(track_unreadable_video_fails WILL_FAIL COMMAND pivot track --camera ${cli_dir}/camera_320x240.yaml --target ${cli_dir}/black.pgm ${cli_dir}/not_a_video.avi)
+pivot_cli_test(track_missing_camera WILL_FAIL COMMAND pivot track --camera ${cli_dir}/nope.yaml --target ${cli_dir}/black.pgm ${cli_dir}/no_pattern)
 if(TARGET pivot::control)
   pivot_cli_data_test(homography_task_error laparoscopy/sequence_240x320 PASS "\"e_v\":\\[[^]]+\\],\"e_w\":\\["
     COMMAND pivot homography --json --K 386.172,390.572,164.881,135.814 ${seq}/frame_00.png ${seq}/frame_01.png)
