@@ -25,7 +25,7 @@ struct Marginal {
   bool valid = false;
 };
 
-/// Reference §3.4 on one marginal (column or row means of the mask, 0..255).
+/// The reference method (docs/method.md §circle) on one marginal (column or row means of the mask, 0..255).
 Marginal analyseMarginal(const std::vector<double>& mean, double edge_threshold) {
   Marginal m;
   double total = 0.0, moment = 0.0;
@@ -56,7 +56,7 @@ Marginal analyseMarginal(const std::vector<double>& mean, double edge_threshold)
 }
 
 double illuminationInside(const cv::Mat& mask, double cx, double cy, double r) {
-  // reference §3.5: mean(mask[dist < r]) / max(mask); the mask is 0/255.
+  // docs/method.md §circle (reference method): mean(mask[dist < r]) / max(mask); the mask is 0/255.
   long inside = 0, bright = 0;
   const int y0 = std::max(0, static_cast<int>(std::floor(cy - r)));
   const int y1 = std::min(mask.rows - 1, static_cast<int>(std::ceil(cy + r)));
@@ -89,7 +89,7 @@ void segmentWorking(const cv::Mat& image, cv::Mat& mask, const CircleParams& par
   if (filtered.channels() == 3) {
     cv::Mat hsv;
     cv::cvtColor(filtered, hsv, cv::COLOR_BGR2HSV);
-    cv::minMaxLoc(hsv.reshape(1), nullptr, &global_max);  // ONE max over H, S, V (reference §3.3)
+    cv::minMaxLoc(hsv.reshape(1), nullptr, &global_max);  // ONE max over H, S, V
     cv::extractChannel(hsv, value, 2);
   } else {
     value = filtered;
@@ -150,7 +150,7 @@ CircleDetection detectCircleReference(const cv::Mat& image, const CircleParams& 
     const Marginal mx = analyseMarginal(cols, params.edge_mean_threshold);
     const Marginal my = analyseMarginal(rows, params.edge_mean_threshold);
     if (!mx.valid || !my.valid) return detection;
-    // Radius in working pixels, from whichever marginal sees the larger circle (reference §3.4).
+    // Radius in working pixels, from whichever marginal sees the larger circle.
     const double radius_x = mx.radius / sx, radius_y = my.radius / sy;
     const double radius = std::max(radius_x, radius_y);
     detection.circle.center_x = (mx.center + 0.5) / sx - 0.5;

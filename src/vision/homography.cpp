@@ -20,7 +20,7 @@ constexpr int kMinImageSide = 16;
 cv::Ptr<cv::Feature2D> makeDetector(const HomographyParams& params) {
   const int cap = std::max(1, params.max_features);
   switch (params.detector) {
-    case Detector::Sift: return cv::SIFT::create(cap);  // OpenCV defaults otherwise (reference §8.3)
+    case Detector::Sift: return cv::SIFT::create(cap);  // OpenCV defaults otherwise (docs/method.md §homography-estimation)
     case Detector::Orb: return cv::ORB::create(cap);
     case Detector::Akaze: return cv::AKAZE::create();  // capped after detection
   }
@@ -168,7 +168,7 @@ HomographyResult HomographyEstimator::estimate(const ViewFeatures& target, const
     return result;
   }
   try {
-    // k = 2 nearest neighbours, query = target, train = current, Lowe's ratio test (reference §2.1).
+    // k = 2 nearest neighbours, query = target, train = current, Lowe's ratio test (docs/method.md §homography-estimation).
     cv::BFMatcher matcher(normFor(target.detector), false);
     std::vector<std::vector<cv::DMatch>> knn;
     matcher.knnMatch(target.descriptors, current.descriptors, knn, 2);
@@ -274,7 +274,7 @@ HomographyResult HomographyEstimator::estimateFromPoints(const std::vector<cv::P
     for (std::size_t i = 0; i < p_target.size(); ++i) {
       if (!inlier_mask[i]) continue;
       target_inliers.push_back(p_target[i]);
-      // MPD: raw displacement of the inlier pairs and its (population) std (reference §2.1)
+      // MPD: raw displacement of the inlier pairs and its (population) std (docs/method.md §mpd)
       const double d = cv::norm(p_target[i] - p_current[i]);
       sum += d;
       sum_sq += d * d;

@@ -13,7 +13,7 @@
 namespace pv = pivot::vision;
 
 TEST(FovCircleReal, StraightScopeCalibrationImagesUndistortedAlphaOne) {
-  // The authors' method (reference §8): 50 of 53 accepted, centre (534.32 ± 0.19, 542.06 ± 0.17),
+  // The authors' method (docs/method.md §real-data): 50 of 53 accepted, centre (534.32 ± 0.19, 542.06 ± 0.17),
   // r 424.15 ± 0.45; left-0011 (illumination 0.948) and left-0013 (0.975) rejected.
   // The rim method (default): every image, the same centre, the radius at the rim's steepest gradient
   // (about 2 px inside the authors' radius, which sits outside the rim), per-frame copy within 1 px of it.

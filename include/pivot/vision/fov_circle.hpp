@@ -52,13 +52,13 @@ struct CircleParams {
   double max_residual_fraction = 0.006;  ///< … and RMS inlier residual ≤ this × radius …
   double min_fill = 0.5;              ///< … and this fraction of the disc above the rim level
 
-  // Reference method (reference §3.3–3.5).
-  double value_threshold = 0.1;   ///< mask = V / max(H, S, V over the image) > this (reference §3.3)
+  // Reference method (docs/method.md §circle).
+  double value_threshold = 0.1;   ///< mask = V / max(H, S, V over the image) > this
   int bilateral_diameter = 15;    ///< at full resolution; scaled with the working resolution
   double sigma_color = 75.0;
   double sigma_space = 75.0;      ///< at full resolution; scaled with the working resolution
-  double edge_mean_threshold = 10.0;  ///< search the edge where the marginal mean (0..255) < this (§3.4)
-  double min_illumination = 0.98;     ///< accept a circle only if mean(mask inside) / 255 ≥ this (§3.5)
+  double edge_mean_threshold = 10.0;  ///< search the edge where the marginal mean (0..255) < this
+  double min_illumination = 0.98;     ///< accept a circle only if mean(mask inside) / 255 ≥ this
 
   // Tracker.
   double max_jump_fraction = 0.03;  ///< a detection farther than this × radius from the tracked circle …
@@ -85,7 +85,7 @@ struct CircleDetection {
 /// found = false.
 CircleDetection detectCircle(const cv::Mat& image, const CircleParams& params = {});
 
-/// The reference method's segmentation (reference §3.3) alone (255 inside, 0 outside), at the size of @p image.
+/// The reference method's segmentation alone (255 inside, 0 outside), at the size of @p image.
 void segmentFieldOfView(const cv::Mat& image, cv::Mat& mask, const CircleParams& params = {});
 
 /// 255 inside (radius − margin_px), 0 outside; for feature masks.

@@ -1,7 +1,7 @@
 #pragma once
 /// @file
 /// Feature-based homography between a stored (target) view and the live (current) view, and the mean
-/// pairwise distance (MPD) of the inlier matches (paper §Processing Pipeline; reference §2.1;
+/// pairwise distance (MPD) of the inlier matches (paper §Processing Pipeline;
 /// docs/method.md §homography-estimation, §homography-verification).
 /// An estimate is usable only if it passes checks that scale with the image: inlier count and ratio,
 /// spatial coverage of the inliers over the image, conditioning and plausibility of G; each failure has its
