@@ -67,6 +67,12 @@ const char* describe(Reason reason) {
 
 namespace {
 
+vision::TrackerParams trackerParams(const vision::HomographyParams& homography) {
+  vision::TrackerParams t;
+  t.homography = homography;
+  return t;
+}
+
 // The controller's parameters with the task rows of the PID gains scaled (SessionParams::task_gain_scale).
 control::RcmControllerParams scaledControllerParams(const SessionParams& p) {
   if (!p.task_gain_scale.allFinite() || (p.task_gain_scale.array() <= 0.0).any()) {
@@ -91,6 +97,7 @@ struct ServoSession::Impl {
         controller(m, s, scaledControllerParams(p)),
         preprocessor(camera, p.preprocess),
         estimator(p.homography),
+        tracker(trackerParams(p.homography)),
         filter(p.moving_average_length),
         kin(m),
         link_i(m.linkId(s.link_i)),
@@ -114,6 +121,10 @@ struct ServoSession::Impl {
   std::mutex vision_mutex;
   vision::Preprocessor preprocessor;
   vision::HomographyEstimator estimator;
+  // Per-frame G against the next view of the path: verified, tracked, refined (docs/method.md
+  // §target-tracking); re-targeted when the view or the goal changes.
+  vision::TargetTracker tracker;
+  std::uint64_t tracker_generation = ~std::uint64_t{0};
 
   ViewGraph graph;
   TaskErrorFilter filter;
@@ -342,10 +353,13 @@ FrameAnalysis ServoSession::analyseFrame(const Frame& frame) {
   a.sequence = frame.sequence;
   a.time_s = frame.time_s;
   vision::ViewFeatures target;
+  cv::Mat target_image;
   {
     std::lock_guard lock(s.mutex);
     if (s.state != SessionState::Servoing) return a;
-    target = s.graph.view(s.path[static_cast<std::size_t>(s.path_index)]).features;
+    const View& view = s.graph.view(s.path[static_cast<std::size_t>(s.path_index)]);
+    target = view.features;
+    target_image = view.image;
     a.generation = s.goal_generation;
     a.relevant = true;
   }
@@ -359,14 +373,17 @@ FrameAnalysis ServoSession::analyseFrame(const Frame& frame) {
     if (s.preprocessor.process(frame.image, processed) == vision::PreprocessStatus::Ok) {
       a.processed_ok = true;
       K = processed.K;
-      h = s.estimator.estimate(target, s.estimator.describe(processed.image));
+      if (s.tracker_generation != a.generation) {  // a new goal or vertex: track the new target view
+        s.tracker_generation = s.tracker.setTarget(target_image, target) ? a.generation : ~std::uint64_t{0};
+      }
+      h = s.tracker.update(processed.image);
     }
   }
   Vector6d e_t = Vector6d::Zero();
   a.valid = a.processed_ok && h.ok() &&
             control::homographyTaskError(h.G, K, e_t) == control::TaskStatus::Ok && e_t.allFinite();
   a.inliers = a.processed_ok ? h.inliers : 0;
-  a.mpd_px = h.mpd_px;
+  a.mpd_px = h.servo_mpd_px;  // the servo's MPD: refined G over the grid (docs/method.md §mpd)
   a.task_error = e_t;
   return a;
 }

@@ -25,6 +25,7 @@
 #include <pivot/vision/camera_model.hpp>
 #include <pivot/vision/homography.hpp>
 #include <pivot/vision/preprocess.hpp>
+#include <pivot/vision/target_tracker.hpp>
 
 #include <Eigen/Core>
 
