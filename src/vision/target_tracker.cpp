@@ -111,12 +111,13 @@ void TargetTracker::finish(HomographyResult& result, const cv::Mat& live) {
   if (!result.ok()) return;
   if (params_.refine_enabled) {
     const RefineResult r = aligner_.refine(live, result.G);
-    if (!r.ok()) {
+    if (r.ok()) {
+      result.G = r.G;
+      result.refined = true;
+    } else if (params_.require_refinement) {
       result.status = HomographyStatus::RefinementFailed;
       return;
     }
-    result.G = r.G;
-    result.refined = true;
   }
   result.servo_mpd_px = gridDisplacement(result.G, target_size_);
 }
