@@ -30,9 +30,10 @@ std::string modelsDir() {
 }
 
 // ---------------------------------------------------------------------------------------------------------
+// range(0): 7 = the LBR Med 7, 6 = the UR5e (models/ur5e_storz.urdf).
 void BM_RuntimeControlTick(benchmark::State& state) {
-  const robot::RobotModel model =
-      robot::loadEndoscopeRobot(modelsDir() + "/lbr_med7_r800_storz.urdf", robot::tiltEndoscope());
+  const std::string urdf = state.range(0) == 6 ? "/ur5e_storz.urdf" : "/lbr_med7_r800_storz.urdf";
+  const robot::RobotModel model = robot::loadEndoscopeRobot(modelsDir() + urdf, robot::tiltEndoscope());
   auto clock = std::make_shared<test::FakeClock>();
   auto robot = std::make_shared<test::FakeRobot>(model, clock, /*still=*/true);
   const vision::CameraModel camera_model = vision::makeCameraModel(
@@ -66,7 +67,7 @@ void BM_RuntimeControlTick(benchmark::State& state) {
   state.counters["dof"] = model.nq();
   state.SetLabel("servoing, " + std::to_string(model.nq()) + " DOF");
 }
-BENCHMARK(BM_RuntimeControlTick)->Unit(benchmark::kMicrosecond);
+BENCHMARK(BM_RuntimeControlTick)->Arg(7)->Arg(6)->Unit(benchmark::kMicrosecond);
 
 // ---------------------------------------------------------------------------------------------------------
 // A scene with one stored view (7 cm inserted) and the scope turned away from it by 8°.
@@ -78,7 +79,6 @@ struct Loop {
     options.vision_latency_s = latency_s;
     sim::BackendOptions sim_options;
     ports = sim::makeBackends(sim_options);
-    world = dynamic_cast<runtime::WorldPort*>(ports.world.get());
     rt = std::make_unique<runtime::Runtime>(model, robot::tiltEndoscope(), ports, params, options);
     rt->start();
     rt->runFor(0.01);
@@ -103,7 +103,6 @@ struct Loop {
   }
   robot::RobotModel model = robot::loadEndoscopeRobot(robot::defaultUrdfPath(), robot::tiltEndoscope());
   runtime::Backends ports;
-  runtime::WorldPort* world = nullptr;
   std::unique_ptr<runtime::Runtime> rt;
 };
 

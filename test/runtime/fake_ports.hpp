@@ -29,7 +29,7 @@ class FakeRobot final : public runtime::RobotPort {
     limits_.position_lower = model.positionLower();
     limits_.position_upper = model.positionUpper();
     limits_.velocity = model.velocityLimit();
-    q_ = robot::authorsStartConfiguration();
+    q_ = robot::startConfiguration(model, robot::tiltEndoscope());
   }
   std::string name() const override { return "fake"; }
   int dof() const override { return model_.nq(); }
