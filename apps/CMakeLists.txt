@@ -2,7 +2,7 @@
 # its layer's target exists (cmd_gui_* also needs PIVOT_BUILD_GUI).
 add_executable(pivot main.cpp)
 target_link_libraries(pivot PRIVATE pivot_options CLI11::CLI11 nlohmann_json::nlohmann_json spdlog::spdlog Threads::Threads)
-foreach(layer robot control vision servo sim gui)
+foreach(layer robot control vision servo sim dds gui)
   set(layer_target pivot::${layer})
   if(layer STREQUAL "gui")
     if(NOT PIVOT_BUILD_GUI OR NOT TARGET pivot::sim)
