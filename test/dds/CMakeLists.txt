@@ -1,0 +1,4 @@
+# DDS tests run on loopback only (cyclonedds-loopback.xml), each on a domain id of its own.
+set(PIVOT_DDS_LOOPBACK_CONFIG "${CMAKE_CURRENT_SOURCE_DIR}/cyclonedds-loopback.xml")
+pivot_add_test(NAME test_dds_layout SOURCES test_dds_layout.cpp LIBS pivot_dds_internal)
+target_compile_definitions(test_dds_layout PRIVATE PIVOT_DDS_LOOPBACK_CONFIG="${PIVOT_DDS_LOOPBACK_CONFIG}")
