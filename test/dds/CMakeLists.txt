@@ -4,3 +4,5 @@ pivot_add_test(NAME test_dds_layout SOURCES test_dds_layout.cpp LIBS pivot_dds_i
 target_compile_definitions(test_dds_layout PRIVATE PIVOT_DDS_LOOPBACK_CONFIG="${PIVOT_DDS_LOOPBACK_CONFIG}")
 pivot_add_test(NAME test_dds_robot SOURCES test_dds_robot.cpp LIBS pivot_dds_internal pivot::robot)
 target_compile_definitions(test_dds_robot PRIVATE PIVOT_DDS_LOOPBACK_CONFIG="${PIVOT_DDS_LOOPBACK_CONFIG}")
+pivot_add_test(NAME test_dds_camera SOURCES test_dds_camera.cpp LIBS pivot_dds_internal pivot::robot)
+target_compile_definitions(test_dds_camera PRIVATE PIVOT_DDS_LOOPBACK_CONFIG="${PIVOT_DDS_LOOPBACK_CONFIG}")
