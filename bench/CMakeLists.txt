@@ -19,3 +19,7 @@ foreach(source ${bench_sources})
   target_compile_definitions(${name} PRIVATE PIVOT_BENCH_DATA_DEFAULT="${PROJECT_SOURCE_DIR}/../shared/data"
     PIVOT_BENCH_MODELS_DIR="${PIVOT_MODELS_SOURCE_DIR}")
 endforeach()
+if(TARGET bench_dds)
+  target_compile_definitions(bench_dds PRIVATE
+    PIVOT_BENCH_DDS_LOOPBACK_CONFIG="${PROJECT_SOURCE_DIR}/test/dds/cyclonedds-loopback.xml")
+endif()

@@ -102,6 +102,12 @@ class RobotBase : public DdsRobot {
     return first_state_.wait_for(lock, std::chrono::duration<double>(timeout_s), [this] { return have_state_; });
   }
 
+  bool waitForNewState(std::uint64_t after_sequence, double timeout_s) override {
+    std::unique_lock lock(mutex_);
+    return new_state_.wait_for(lock, std::chrono::duration<double>(timeout_s),
+                               [&] { return have_state_ && state_.sequence > after_sequence; });
+  }
+
   CommandGuard guard() const override { return guard_; }
 
  protected:
@@ -149,6 +155,7 @@ class RobotBase : public DdsRobot {
     const bool first = !have_state_;
     have_state_ = true;
     if (first) first_state_.notify_all();
+    new_state_.notify_all();
   }
 
   Domain::Impl& transport() { return domain_->impl(); }
@@ -164,7 +171,7 @@ class RobotBase : public DdsRobot {
   CommandGuard guard_;
 
   mutable std::mutex mutex_;
-  std::condition_variable first_state_;
+  std::condition_variable first_state_, new_state_;
   bool have_state_ = false;
   runtime::JointState state_;
   double sample_time_s_;

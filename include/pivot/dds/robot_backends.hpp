@@ -56,6 +56,9 @@ class DdsRobot : public runtime::RobotPort {
   virtual RobotBackendStats stats() const = 0;
   /// Blocks until the first accepted state, at most @p timeout_s. @return false on time-out.
   virtual bool waitForFirstState(double timeout_s) = 0;
+  /// Blocks until a state with sequence > @p after_sequence arrives, at most @p timeout_s (a loop that
+  /// answers each measurement as it comes, like FRI's). @return false on time-out.
+  virtual bool waitForNewState(std::uint64_t after_sequence, double timeout_s) = 0;
   /// The newest accepted measured position and the sample time the guard uses (for tests).
   virtual CommandGuard guard() const = 0;
 };
