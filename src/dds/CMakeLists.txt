@@ -18,7 +18,8 @@ add_library(pivot_dds
   command_guard.cpp
   robot_backends.cpp
   camera_backend.cpp
-  peers.cpp)
+  peers.cpp
+  sim_process.cpp)
 add_library(pivot::dds ALIAS pivot_dds)
 target_include_directories(pivot_dds
   PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>

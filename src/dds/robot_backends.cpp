@@ -67,6 +67,13 @@ class RobotBase : public DdsRobot {
     GuardResult result;
     {
       std::lock_guard lock(mutex_);
+      if (have_state_ &&
+          detail::steadySeconds() - last_state_steady_s_ > options_.stale_state_periods * sample_time_s_) {
+        ++stats_.commands_refused;
+        stats_.last_command_refusal = "stale state (none for " + std::to_string(options_.stale_state_periods) +
+                                      " periods)";
+        return false;
+      }
       result = have_state_ ? guard_.apply(q_command, state_.position, sample_time_s_, q_publish_)
                            : GuardResult::kNoState;
       if (!published(result)) {

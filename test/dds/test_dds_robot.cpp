@@ -39,7 +39,7 @@ class DdsRobot : public ::testing::Test {
 
 TEST_F(DdsRobot, LbrStateInCommandOut) {
   LbrArmPeer arm(domain_, ns_);
-  auto robot = makeLbrRobot(domain_, lbrModel(), clock_, {.ns = ns_});
+  auto robot = makeLbrRobot(domain_, lbrModel(), clock_, {.ns = ns_, .stale_state_periods = 1e6});
   EXPECT_EQ(robot->name(), "lbr:" + ns_);
   EXPECT_EQ(robot->dof(), 7);
   ASSERT_TRUE(waitFor([&] { return arm.matchedPeers() == 2; }));
@@ -76,7 +76,7 @@ TEST_F(DdsRobot, LbrStateInCommandOut) {
 
 TEST_F(DdsRobot, LbrRefusesMalformedStatesAndCountsThem) {
   LbrArmPeer arm(domain_, ns_);
-  auto robot = makeLbrRobot(domain_, lbrModel(), clock_, {.ns = ns_});
+  auto robot = makeLbrRobot(domain_, lbrModel(), clock_, {.ns = ns_, .stale_state_periods = 1e6});
   ASSERT_TRUE(waitFor([&] { return arm.matchedPeers() == 2; }));
   const Eigen::VectorXd q0 = robot::authorsStartConfiguration();
   arm.publishState(stateAt(q0, 50.0));
@@ -107,7 +107,7 @@ TEST_F(DdsRobot, LbrRefusesMalformedStatesAndCountsThem) {
 }
 
 TEST_F(DdsRobot, LbrRestartedArmStartsANewTimeBase) {
-  auto robot = makeLbrRobot(domain_, lbrModel(), clock_, {.ns = ns_});
+  auto robot = makeLbrRobot(domain_, lbrModel(), clock_, {.ns = ns_, .stale_state_periods = 1e6});
   const Eigen::VectorXd q0 = robot::authorsStartConfiguration();
   {
     LbrArmPeer arm(domain_, ns_);
@@ -131,13 +131,13 @@ TEST_F(DdsRobot, LbrRefusesAModelWithoutSevenJoints) {
     <joint name="j2" type="revolute"><parent link="a"/><child link="b"/><axis xyz="0 0 1"/>
       <limit lower="-1" upper="1" velocity="1" effort="1"/></joint></robot>)";
   const robot::RobotModel two = robot::RobotModel::fromUrdfString(urdf, "base", "b");
-  EXPECT_THROW(makeLbrRobot(domain_, two, clock_, {.ns = ns_}), std::invalid_argument);
+  EXPECT_THROW(makeLbrRobot(domain_, two, clock_, {.ns = ns_, .stale_state_periods = 1e6}), std::invalid_argument);
 }
 
 TEST_F(DdsRobot, Ros2ControlMatchesJointsByNameAndCommandsInUrdfOrder) {
   const std::string ns = test::testNamespace("arm");
   Ros2ControlPeer arm(domain_, ns);
-  auto robot = makeRos2ControlRobot(domain_, lbrModel(), clock_, {.ns = ns, .default_period_s = 0.01});
+  auto robot = makeRos2ControlRobot(domain_, lbrModel(), clock_, {.ns = ns, .default_period_s = 0.01, .stale_state_periods = 1e6});
   ASSERT_TRUE(waitFor([&] { return arm.matchedPeers() == 2; }));
   const std::vector<std::string>& urdf_names = lbrModel().jointNames();
   // Reversed order and one joint the URDF does not have (a gripper).
@@ -165,7 +165,7 @@ TEST_F(DdsRobot, Ros2ControlMatchesJointsByNameAndCommandsInUrdfOrder) {
 TEST_F(DdsRobot, Ros2ControlRefusesWrongLengthAndMissingJoints) {
   const std::string ns = test::testNamespace("arm");
   Ros2ControlPeer arm(domain_, ns);
-  auto robot = makeRos2ControlRobot(domain_, lbrModel(), clock_, {.ns = ns});
+  auto robot = makeRos2ControlRobot(domain_, lbrModel(), clock_, {.ns = ns, .stale_state_periods = 1e6});
   ASSERT_TRUE(waitFor([&] { return arm.matchedPeers() == 2; }));
   const std::vector<std::string>& names = lbrModel().jointNames();
   arm.publishJointState(names, std::vector<double>(6, 0.0), 1.0);  // 7 names, 6 positions
@@ -186,6 +186,22 @@ TEST_F(DdsRobot, Ros2ControlRefusesWrongLengthAndMissingJoints) {
   ASSERT_TRUE(waitFor([&] { return robot->stats().refused_time_backwards == 1; }));
   EXPECT_EQ(robot->stats().states_refused, 4u);
   EXPECT_EQ(robot->stats().states_received, 1u);
+}
+
+TEST_F(DdsRobot, LbrRefusesCommandsOnAStaleState) {
+  LbrArmPeer arm(domain_, ns_);
+  auto robot = makeLbrRobot(domain_, lbrModel(), clock_, {.ns = ns_, .stale_state_periods = 3.0});
+  ASSERT_TRUE(waitFor([&] { return arm.matchedPeers() == 2; }));
+  const Eigen::VectorXd q0 = robot::authorsStartConfiguration();
+  arm.publishState(stateAt(q0, 7.0));  // sample_time 5 ms: stale after 15 ms
+  ASSERT_TRUE(robot->waitForFirstState(2.0));
+  std::this_thread::sleep_for(std::chrono::milliseconds(40));
+  EXPECT_FALSE(robot->commandJointPositions(q0));
+  EXPECT_NE(robot->stats().last_command_refusal.find("stale"), std::string::npos);
+  EXPECT_EQ(robot->stats().commands_published, 0u);
+  std::array<double, 7> received{};
+  std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  EXPECT_FALSE(arm.takeCommand(received)) << "nothing was published";
 }
 
 // ---- CommandGuard ----
@@ -235,7 +251,7 @@ TEST_F(DdsRobot, CommandGuardReplayEveryPublishedCommandPassesTheStacksRule) {
   const GuardLimits limits = guardLimits(model);
   const double sample_time = 0.005;
   LbrArmPeer arm(domain_, ns_);
-  auto robot = makeLbrRobot(domain_, model, clock_, {.ns = ns_});
+  auto robot = makeLbrRobot(domain_, model, clock_, {.ns = ns_, .stale_state_periods = 1e6});
   ASSERT_TRUE(waitFor([&] { return arm.matchedPeers() == 2; }));
 
   std::mutex arm_mutex;

@@ -9,7 +9,8 @@
 ///     (std_msgs/Float64MultiArray in URDF joint order).
 /// Every published command passes the CommandGuard rule (command_guard.hpp) against the newest measured
 /// state. A state with NaN, the wrong length, unknown joint names or a time stamp going backwards is
-/// refused and counted (stats()).
+/// refused and counted (stats()). Commands are refused while the newest state is stale
+/// (RobotBackendOptions::stale_state_periods).
 ///
 /// Threads: states arrive on Cyclone's receive thread and are stored as the latest value;
 /// latestJointState and commandJointPositions take a short lock, do no I/O wait and no allocation on
@@ -49,6 +50,9 @@ struct RobotBackendOptions {
   double default_period_s = 0.005;
   /// Fraction of q̇_max · sample_time a command step may use.
   double velocity_margin = 0.9;
+  /// Commands are refused once the newest state is older than this many periods (wall time): the guard
+  /// has nothing current to check against, and the arm is not answering.
+  double stale_state_periods = 3.0;
 };
 
 class DdsRobot : public runtime::RobotPort {
