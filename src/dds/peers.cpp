@@ -425,4 +425,100 @@ std::uint64_t GroundTruthSubscriber::received() const {
   return impl_->received;
 }
 
+// ---- status from the servo session ----
+
+ServoStatusSample statusFromFeedback(const servo::Feedback& feedback, double stamp_s) {
+  ServoStatusSample s;
+  s.stamp_s = stamp_s;
+  s.state = servo::toString(feedback.state);
+  s.reason = feedback.reason == servo::Reason::None ? "" : servo::toString(feedback.reason);
+  s.current_vertex = feedback.current_vertex;
+  s.target_vertex = feedback.target_vertex;
+  s.mpd_px = feedback.mpd_px;
+  s.rcm_deviation_m = feedback.rcm_deviation_m;
+  s.lambda = feedback.lambda;
+  for (int i = 0; i < 6; ++i) s.task_error[static_cast<std::size_t>(i)] = feedback.task_error[i];
+  s.time_s = feedback.time_s;
+  return s;
+}
+
+// ---- requests ----
+
+struct RequestSubscriber::Impl {
+  std::shared_ptr<Domain> domain;
+  RequestHandlers handlers;
+  std::optional<detail::Reader> capture, execute, stop, clear_fault;
+};
+
+RequestSubscriber::RequestSubscriber(std::shared_ptr<Domain> domain, RequestHandlers handlers, const std::string& prefix)
+    : impl_(std::make_unique<Impl>()) {
+  impl_->domain = std::move(domain);
+  impl_->handlers = std::move(handlers);
+  Domain::Impl& transport = impl_->domain->impl();
+  std::lock_guard lock(transport.topics_mutex);
+  const RequestHandlers& h = impl_->handlers;
+  auto empty = [&](std::optional<detail::Reader>& reader, const std::string& name, const std::function<void()>& f) {
+    reader.emplace(transport.participant, &std_msgs_msg_dds__Empty__desc, detail::rosTopic(prefix + "/" + name),
+                   QosProfile::kStatus, [&f](const void*, const dds_sample_info_t&) {
+                     if (f) f();
+                   });
+  };
+  empty(impl_->capture, "capture", h.capture);
+  empty(impl_->stop, "stop", h.stop);
+  empty(impl_->clear_fault, "clear_fault", h.clear_fault);
+  impl_->execute.emplace(transport.participant, &std_msgs_msg_dds__Int32__desc, detail::rosTopic(prefix + "/execute"),
+                         QosProfile::kStatus, [&h](const void* sample, const dds_sample_info_t&) {
+                           if (h.execute) h.execute(static_cast<const detail::Int32Msg*>(sample)->data);
+                         });
+}
+
+RequestSubscriber::~RequestSubscriber() {
+  impl_->capture.reset();
+  impl_->execute.reset();
+  impl_->stop.reset();
+  impl_->clear_fault.reset();
+}
+
+struct RequestPublisher::Impl {
+  std::shared_ptr<Domain> domain;
+  std::optional<detail::Writer> capture, execute, stop, clear_fault;
+};
+
+RequestPublisher::RequestPublisher(std::shared_ptr<Domain> domain, const std::string& prefix)
+    : impl_(std::make_unique<Impl>()) {
+  impl_->domain = std::move(domain);
+  Domain::Impl& transport = impl_->domain->impl();
+  std::lock_guard lock(transport.topics_mutex);
+  auto make = [&](std::optional<detail::Writer>& writer, const dds_topic_descriptor_t* type, const std::string& name) {
+    writer.emplace(transport.participant, type, detail::rosTopic(prefix + "/" + name), QosProfile::kStatus);
+  };
+  make(impl_->capture, &std_msgs_msg_dds__Empty__desc, "capture");
+  make(impl_->execute, &std_msgs_msg_dds__Int32__desc, "execute");
+  make(impl_->stop, &std_msgs_msg_dds__Empty__desc, "stop");
+  make(impl_->clear_fault, &std_msgs_msg_dds__Empty__desc, "clear_fault");
+}
+
+RequestPublisher::~RequestPublisher() = default;
+
+void RequestPublisher::capture() {
+  detail::EmptyMsg msg{0};
+  impl_->capture->write(&msg);
+}
+void RequestPublisher::execute(int target) {
+  detail::Int32Msg msg{target};
+  impl_->execute->write(&msg);
+}
+void RequestPublisher::stop() {
+  detail::EmptyMsg msg{0};
+  impl_->stop->write(&msg);
+}
+void RequestPublisher::clearFault() {
+  detail::EmptyMsg msg{0};
+  impl_->clear_fault->write(&msg);
+}
+bool RequestPublisher::matched() const {
+  return impl_->capture->matchedReaders() > 0 && impl_->execute->matchedReaders() > 0 &&
+         impl_->stop->matchedReaders() > 0 && impl_->clear_fault->matchedReaders() > 0;
+}
+
 }  // namespace pivot::dds

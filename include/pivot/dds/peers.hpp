@@ -8,6 +8,7 @@
 
 #include <pivot/dds/domain.hpp>
 #include <pivot/robot/joint_vector.hpp>
+#include <pivot/servo/session.hpp>
 #include <pivot/vision/camera_model.hpp>
 
 #include <opencv2/core/mat.hpp>
@@ -129,6 +130,52 @@ class StatusSubscriber {
   /// The newest status. @return false before the first.
   bool latest(ServoStatusSample& status) const;
   std::uint64_t received() const;
+
+  struct Impl;
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+/// The status of @p feedback (state and reason as servo::toString gives them).
+ServoStatusSample statusFromFeedback(const servo::Feedback& feedback, double stamp_s);
+
+/// Operator requests as ROS 2 topics under PREFIX (default /pivot), reliable, keep-last 10:
+///   PREFIX/capture      std_msgs/Empty   store the current view
+///   PREFIX/execute      std_msgs/Int32   servo to that view-graph vertex
+///   PREFIX/stop         std_msgs/Empty   stop (cancel) the servo
+///   PREFIX/clear_fault  std_msgs/Empty   clear a latched fault
+/// e.g. `ros2 topic pub --once /pivot/execute std_msgs/msg/Int32 "{data: 2}"`.
+struct RequestHandlers {
+  std::function<void()> capture;
+  std::function<void(int target)> execute;
+  std::function<void()> stop;
+  std::function<void()> clear_fault;
+};
+
+/// Calls the handlers on the receive thread as requests arrive (a handler left empty ignores them).
+class RequestSubscriber {
+ public:
+  RequestSubscriber(std::shared_ptr<Domain> domain, RequestHandlers handlers, const std::string& prefix = "/pivot");
+  ~RequestSubscriber();
+
+  struct Impl;
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+/// Sends requests (tests, tools; a ROS 2 user types `ros2 topic pub`).
+class RequestPublisher {
+ public:
+  explicit RequestPublisher(std::shared_ptr<Domain> domain, const std::string& prefix = "/pivot");
+  ~RequestPublisher();
+  void capture();
+  void execute(int target);
+  void stop();
+  void clearFault();
+  /// Readers matched on all four topics.
+  bool matched() const;
 
   struct Impl;
 
