@@ -1,7 +1,7 @@
 // `pivot sim serve`: the simulator as a DDS robot. It publishes LBRState at the FRI period on
 // rt/NS/state, obeys LBRJointPositionCommand on rt/NS/command/joint_position (what lbr_fri_ros2_stack
 // offers), publishes the endoscope images and camera_info at the camera rate and its ground truth on
-// rt/pivot/sim/ground_truth. It runs in wall-clock time, paced at the FRI period.
+// rt/pivot/sim/ground_truth (every period); scene controls arrive on rt/pivot/sim/act. It runs in wall-clock time, paced at the FRI period.
 //
 // Rendering a frame takes longer than an FRI period, so it never runs in the state loop: at each
 // camera tick the loop snapshots the world's state (joint positions, phantom and instrument poses) and a
@@ -11,6 +11,7 @@
 #include "command.hpp"
 
 #include <pivot/dds/peers.hpp>
+#include <pivot/sim/backend.hpp>
 #include <pivot/sim/simulation.hpp>
 
 #include <nlohmann/json.hpp>
@@ -174,7 +175,22 @@ int runSimServe(const SimServeOptions& o) {
   dds::LbrArmPeer arm(domain, o.robot_ns);
   dds::ImagePublisher images(domain, o.camera_topic);
   dds::GroundTruthPublisher ground_truth(domain);
+  dds::SimActServer scene_controls(domain);
   FrameRenderer renderer(simulation.options(), images);
+  // Scene controls over DDS (WorldPort::act): the simulator's own forms, and the limit counts.
+  const auto act = [&simulation](const std::string& target, const std::string& action) {
+    dds::SimActResult result;
+    if (target == "sim" && action == "reset_limits") {
+      simulation.resetLimitViolations();
+    } else if (!(target == "sim" && action == "limits")) {
+      result.error = sim::actOn(simulation, target, action);
+    }
+    const sim::LimitViolations v = simulation.limitViolations();
+    result.limit_position = v.position;
+    result.limit_velocity = v.velocity;
+    result.limit_rejected = v.rejected;
+    return result;
+  };
 
   // The state loop is the arm's controller: real-time priority when the system allows it.
   sched_param param{};
@@ -209,6 +225,7 @@ int runSimServe(const SimServeOptions& o) {
         ++refused;
       }
     }
+    scene_controls.poll(act);
     simulation.step(period);
     const servo::JointState joint = simulation.robot().readJointState();
     dds::LbrStateSample state;
@@ -222,12 +239,12 @@ int runSimServe(const SimServeOptions& o) {
     arm.publishState(state);
     ++states;
 
+    const sim::GroundTruth truth = simulation.groundTruth();
+    ground_truth.publish(toSample(truth, state.stamp_s));
     const auto tick = static_cast<std::int64_t>(std::floor((simulation.time() - sim_origin) / frame_period));
     if (tick != last_frame_tick) {
       last_frame_tick = tick;
-      const sim::GroundTruth truth = simulation.groundTruth();
       renderer.submit({truth.q, truth.phantom, truth.instruments, state.stamp_s});
-      ground_truth.publish(toSample(truth, state.stamp_s));
     }
     if (o.duration_s > 0.0 && k * period >= o.duration_s) break;
     const auto due = wall_start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(

@@ -3,8 +3,11 @@
 #include "domain_impl.hpp"
 #include "messages.hpp"
 
+#include <chrono>
+#include <condition_variable>
 #include <mutex>
 #include <optional>
+#include <thread>
 
 namespace pivot::dds {
 namespace {
@@ -374,6 +377,7 @@ void GroundTruthPublisher::publish(const GroundTruthSample& t) {
   copyArray(t.trocar_position, msg.trocar_position);
   msg.rcm_deviation_m = t.rcm_deviation_m;
   msg.insertion_m = t.insertion_m;
+  msg.wall_force_n = t.wall_force_n;
   impl_->writer->write(&msg);
 }
 
@@ -405,6 +409,7 @@ GroundTruthSubscriber::GroundTruthSubscriber(std::shared_ptr<Domain> domain) : i
                           copyArray(msg.trocar_position, t.trocar_position);
                           t.rcm_deviation_m = msg.rcm_deviation_m;
                           t.insertion_m = msg.insertion_m;
+                          t.wall_force_n = msg.wall_force_n;
                           std::lock_guard lock(impl->mutex);
                           impl->latest = std::move(t);
                           ++impl->received;
@@ -519,6 +524,117 @@ void RequestPublisher::clearFault() {
 bool RequestPublisher::matched() const {
   return impl_->capture->matchedReaders() > 0 && impl_->execute->matchedReaders() > 0 &&
          impl_->stop->matchedReaders() > 0 && impl_->clear_fault->matchedReaders() > 0;
+}
+
+// ---- scene controls over DDS ----
+
+namespace {
+const std::string kActTopic = "/pivot/sim/act";
+const std::string kActResultTopic = "/pivot/sim/act_result";
+using ActMsg = pivot_msgs_msg_dds__SimAct_;
+using ActResultMsg = pivot_msgs_msg_dds__SimActResult_;
+}  // namespace
+
+struct SimActServer::Impl {
+  std::shared_ptr<Domain> domain;
+  std::optional<detail::Writer> writer;
+  std::optional<detail::Reader> reader;
+  std::mutex mutex;
+  struct Request {
+    std::uint32_t id;
+    std::string target, action;
+  };
+  std::vector<Request> queue;
+};
+
+SimActServer::SimActServer(std::shared_ptr<Domain> domain) : impl_(std::make_unique<Impl>()) {
+  impl_->domain = std::move(domain);
+  Domain::Impl& transport = impl_->domain->impl();
+  std::lock_guard lock(transport.topics_mutex);
+  impl_->writer.emplace(transport.participant, &pivot_msgs_msg_dds__SimActResult__desc,
+                        detail::rosTopic(kActResultTopic), QosProfile::kStatus);
+  Impl* impl = impl_.get();
+  impl_->reader.emplace(transport.participant, &pivot_msgs_msg_dds__SimAct__desc, detail::rosTopic(kActTopic),
+                        QosProfile::kStatus, [impl](const void* sample, const dds_sample_info_t&) {
+                          const auto& msg = *static_cast<const ActMsg*>(sample);
+                          std::lock_guard lock(impl->mutex);
+                          impl->queue.push_back({msg.id, msg.target ? msg.target : "", msg.action ? msg.action : ""});
+                        });
+}
+
+SimActServer::~SimActServer() { impl_->reader.reset(); }
+
+int SimActServer::poll(const Handler& handler) {
+  std::vector<Impl::Request> requests;
+  {
+    std::lock_guard lock(impl_->mutex);
+    requests.swap(impl_->queue);
+  }
+  for (const Impl::Request& r : requests) {
+    const SimActResult result = handler(r.target, r.action);
+    ActResultMsg msg{};
+    msg.id = r.id;
+    msg.error = text(result.error);
+    msg.limit_position = result.limit_position;
+    msg.limit_velocity = result.limit_velocity;
+    msg.limit_rejected = result.limit_rejected;
+    impl_->writer->write(&msg);
+  }
+  return static_cast<int>(requests.size());
+}
+
+struct SimActClient::Impl {
+  std::shared_ptr<Domain> domain;
+  std::optional<detail::Writer> writer;
+  std::optional<detail::Reader> reader;
+  std::mutex mutex;
+  std::condition_variable answered;
+  std::uint32_t next_id = 1;
+  std::uint32_t answered_id = 0;
+  SimActResult result;
+  std::mutex request_mutex;  ///< one request at a time
+};
+
+SimActClient::SimActClient(std::shared_ptr<Domain> domain) : impl_(std::make_unique<Impl>()) {
+  impl_->domain = std::move(domain);
+  Domain::Impl& transport = impl_->domain->impl();
+  std::lock_guard lock(transport.topics_mutex);
+  impl_->writer.emplace(transport.participant, &pivot_msgs_msg_dds__SimAct__desc, detail::rosTopic(kActTopic),
+                        QosProfile::kStatus);
+  Impl* impl = impl_.get();
+  impl_->reader.emplace(transport.participant, &pivot_msgs_msg_dds__SimActResult__desc,
+                        detail::rosTopic(kActResultTopic), QosProfile::kStatus,
+                        [impl](const void* sample, const dds_sample_info_t&) {
+                          const auto& msg = *static_cast<const ActResultMsg*>(sample);
+                          std::lock_guard lock(impl->mutex);
+                          impl->answered_id = msg.id;
+                          impl->result = {msg.error ? msg.error : "", msg.limit_position, msg.limit_velocity,
+                                          msg.limit_rejected};
+                          impl->answered.notify_all();
+                        });
+}
+
+SimActClient::~SimActClient() { impl_->reader.reset(); }
+
+SimActResult SimActClient::act(const std::string& target, const std::string& action, double timeout_s) {
+  std::lock_guard request_lock(impl_->request_mutex);
+  std::uint32_t id;
+  {
+    std::lock_guard lock(impl_->mutex);
+    id = impl_->next_id++;
+  }
+  // Reliable: once matched, the request arrives; before, wait for the simulator's reader.
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(timeout_s);
+  while (impl_->writer->matchedReaders() == 0 && std::chrono::steady_clock::now() < end) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(2));
+  }
+  ActMsg msg{id, text(target), text(action)};
+  impl_->writer->write(&msg);
+  std::unique_lock lock(impl_->mutex);
+  if (!impl_->answered.wait_until(lock, end, [&] { return impl_->answered_id == id; })) {
+    throw DdsError("the simulator did not answer scene control " + target + " '" + action + "'");
+  }
+  return impl_->result;
 }
 
 }  // namespace pivot::dds

@@ -32,12 +32,16 @@ runtime::JointLimits limitsOf(const robot::RobotModel& model) {
   return l;
 }
 
+}  // namespace
+
 // ---- scene controls, shared by both modes (run where the simulation may be touched) -----------------
 std::vector<runtime::WorldControl> sceneControls() {
   return {{"instrument:0", {"insert", "retract", "move", "hold", "path"}},
           {"instrument:1", {"insert", "retract", "move", "hold", "path"}},
           {"phantom", {"cw", "ccw", "tilt", "reset", "move_to"}}};
 }
+
+namespace {
 
 // "move_to ROT TILT DURATION" (phantom) and "path DT YAW PITCH INSERTION [DT YAW PITCH INSERTION …]"
 // (instrument; DT seconds from now): the scripted forms a scenario uses.
@@ -58,6 +62,8 @@ std::vector<double> numbersAfter(const std::string& action, const std::string& v
   }
   return values;
 }
+
+}  // namespace
 
 std::string actOn(Simulation& sim, const std::string& target, const std::string& action) {
   if (target == "phantom" && action.rfind("move_to ", 0) == 0) {
@@ -142,6 +148,8 @@ runtime::WorldTruth truthOf(const Simulation& sim) {
   t.insertion_m = g.insertion_m;
   return t;
 }
+
+namespace {
 
 runtime::LimitViolationCounts countsOf(const LimitViolations& v) { return {v.position, v.velocity, v.rejected}; }
 

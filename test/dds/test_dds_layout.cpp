@@ -349,6 +349,7 @@ TEST_F(DdsLayout, SimGroundTruth) {
   }
   msg.rcm_deviation_m = 0.002;
   msg.insertion_m = 0.05;
+  msg.wall_force_n = 1.5;
   Cdr cdr;
   cdr.time(1, 0);
   cdr.str("world");
@@ -363,7 +364,25 @@ TEST_F(DdsLayout, SimGroundTruth) {
   for (int i = 0; i < 3; ++i) cdr.f64(20 + i);
   cdr.f64(0.002);
   cdr.f64(0.05);
+  cdr.f64(1.5);
   EXPECT_BYTES(wire(&pivot_msgs_msg_dds__SimGroundTruth__desc, &msg), cdr.bytes());
+}
+
+TEST_F(DdsLayout, SimActAndResult) {
+  pivot_msgs_msg_dds__SimAct_ act{7, text("phantom"), text("move_to 0.1 0 2")};
+  Cdr a;
+  a.u32(7);
+  a.str("phantom");
+  a.str("move_to 0.1 0 2");
+  EXPECT_BYTES(wire(&pivot_msgs_msg_dds__SimAct__desc, &act), a.bytes());
+  pivot_msgs_msg_dds__SimActResult_ result{7, text(""), 1, 2, 3};
+  Cdr r;
+  r.u32(7);
+  r.str("");
+  r.i32(1);
+  r.i32(2);
+  r.i32(3);
+  EXPECT_BYTES(wire(&pivot_msgs_msg_dds__SimActResult__desc, &result), r.bytes());
 }
 
 }  // namespace

@@ -195,6 +195,7 @@ struct GroundTruthSample {
   std::array<double, 3> trocar_position{};
   double rcm_deviation_m = 0.0;
   double insertion_m = 0.0;
+  double wall_force_n = 0.0;
 };
 
 class GroundTruthPublisher {
@@ -215,6 +216,42 @@ class GroundTruthSubscriber {
   ~GroundTruthSubscriber();
   bool latest(GroundTruthSample& truth) const;
   std::uint64_t received() const;
+
+  struct Impl;
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+/// What a scene control did: "" or the reason it was refused, and the limit counts after it.
+struct SimActResult {
+  std::string error;
+  int limit_position = 0, limit_velocity = 0, limit_rejected = 0;
+};
+
+/// The simulator's side of rt/pivot/sim/act: requests are queued on the receive thread and handled by
+/// the simulation's loop (poll), which answers each on rt/pivot/sim/act_result.
+class SimActServer {
+ public:
+  using Handler = std::function<SimActResult(const std::string& target, const std::string& action)>;
+  explicit SimActServer(std::shared_ptr<Domain> domain);
+  ~SimActServer();
+  /// Handles the queued requests with @p handler and answers them. @return how many.
+  int poll(const Handler& handler);
+
+  struct Impl;
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
+/// The client side: one request, waits for its answer.
+class SimActClient {
+ public:
+  explicit SimActClient(std::shared_ptr<Domain> domain);
+  ~SimActClient();
+  /// @throws DdsError when no answer comes within @p timeout_s.
+  SimActResult act(const std::string& target, const std::string& action, double timeout_s = 5.0);
 
   struct Impl;
 

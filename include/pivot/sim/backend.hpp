@@ -16,6 +16,8 @@
 #include <pivot/sim/simulation.hpp>
 
 #include <memory>
+#include <string>
+#include <vector>
 
 namespace pivot::sim {
 
@@ -35,6 +37,13 @@ runtime::Backends makeBackends(const BackendOptions& options);
 /// "realtime" (0/1), "seed" (sensor noise seed), "scope", "camera_rate_hz", "pace_by_vision" (0/1),
 /// "overview_rate_hz"; the request's urdf_path and scope choose the arm.
 void registerBackends(runtime::BackendFactory& factory);
+
+/// The scene controls a simulation offers (WorldPort::controls).
+std::vector<runtime::WorldControl> sceneControls();
+/// Runs one scene control on @p sim (WorldPort::act's forms). @return "" when done, else why not.
+std::string actOn(Simulation& sim, const std::string& target, const std::string& action);
+/// The evaluation ground truth of @p sim as the runtime's WorldTruth.
+runtime::WorldTruth truthOf(const Simulation& sim);
 
 /// The request's options as BackendOptions (also what registerBackends uses).
 /// @throws runtime::BackendError for a malformed value.

@@ -1,0 +1,191 @@
+// `pivot run`: the runtime on a real (or DDS-served) arm and camera. The robot and camera backends are
+// DDS names (lbr[:NS], ros2-control[:NS], ros2[:TOPIC]); pivot publishes its status on rt/pivot/status at
+// the camera rate and takes capture / execute / stop / clear_fault requests on rt/pivot/* (README,
+// "pivot on the bus").
+#include "command.hpp"
+
+#include <pivot/dds/backends.hpp>
+#include <pivot/dds/camera_backend.hpp>
+#include <pivot/dds/peers.hpp>
+#include <pivot/dds/robot_backends.hpp>
+#include <pivot/robot/endoscope.hpp>
+#include <pivot/runtime/runtime.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <atomic>
+#include <chrono>
+#include <csignal>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <thread>
+
+namespace pivot::apps {
+namespace {
+
+std::atomic<bool> g_run_stop{false};
+extern "C" void onRunStopSignal(int) { g_run_stop = true; }
+
+struct RunOptions {
+  std::string robot = "lbr";
+  std::string camera = "ros2:/endoscope/image_raw";
+  std::string urdf;
+  std::string scope = "tilt";
+  std::string graph_dir;
+  int domain = -1;
+  double wait_s = 10.0;
+  double duration_s = 0.0;
+  bool init_rcm = true;
+  bool json = false;
+};
+
+void say(const std::string& line) { std::fprintf(stderr, "pivot run: %s\n", line.c_str()); }
+
+int runRun(const RunOptions& o) {
+  const robot::EndoscopeLinks scope = robot::endoscopeByName(o.scope);
+  const std::string urdf = o.urdf.empty() ? robot::defaultUrdfPath() : o.urdf;
+  const robot::RobotModel model = robot::loadEndoscopeRobot(urdf, scope);
+
+  runtime::BackendFactory factory;
+  dds::registerBackends(factory);
+  runtime::BackendRequest request;
+  request.robot = o.robot;
+  request.camera = o.camera;
+  request.model = &model;
+  request.urdf_path = urdf;
+  request.scope = o.scope;
+  if (o.domain >= 0) request.options["domain"] = std::to_string(o.domain);
+  request.options["wait_s"] = std::to_string(o.wait_s);
+  say("waiting for the first joint state of " + o.robot + " and the first frame of " + o.camera + " (at most " +
+      std::to_string(o.wait_s) + " s each)");
+  runtime::Backends backends;
+  try {
+    backends = factory.make(request);
+  } catch (const runtime::BackendError& e) {
+    std::cerr << "pivot run: " << e.what() << "\n";
+    return 3;
+  }
+  const int domain_id = dds::domainOf(request);
+  auto domain = dds::sharedDomain(domain_id);
+  auto* dds_robot = dynamic_cast<dds::DdsRobot*>(backends.robot.get());
+  auto* dds_camera = dynamic_cast<dds::DdsCamera*>(backends.camera.get());
+
+  runtime::RuntimeOptions runtime_options;
+  runtime_options.realtime_priority = true;
+  runtime::Runtime runtime(model, scope, backends, {}, runtime_options);
+  if (!o.graph_dir.empty() && std::filesystem::is_regular_file(std::filesystem::path(o.graph_dir) / "graph.json")) {
+    const vision::HomographyEstimator estimator(runtime.session().params().homography);
+    servo::ViewGraph graph = servo::ViewGraph::load(o.graph_dir, estimator);
+    const int views = graph.numViews();
+    if (const servo::Response r = runtime.session().replaceGraph(std::move(graph)); !r) {
+      std::cerr << "pivot run: the graph in " << o.graph_dir << " was refused: " << servo::describe(r.reason) << "\n";
+      return 2;
+    }
+    say("loaded " + std::to_string(views) + " views from " + o.graph_dir);
+  }
+  runtime.start();
+  if (o.init_rcm) {
+    if (const servo::Response r = runtime.initialiseRcm(); !r) {
+      std::cerr << "pivot run: cannot initialise the RCM: " << servo::describe(r.reason) << "\n";
+      return 2;
+    }
+    say("RCM initialised at the scope tip (lambda = 1)");
+  }
+
+  auto log = [](const std::string& what, const servo::Response& r) {
+    say(what + (r ? " accepted" + (r.vertex >= 0 ? std::string(" (vertex ") + std::to_string(r.vertex) + ")" : "")
+                  : std::string(" refused: ") + servo::describe(r.reason)));
+  };
+  dds::RequestSubscriber requests(domain, {.capture = [&] { log("capture", runtime.capture()); },
+                                           .execute = [&](int t) { log("execute " + std::to_string(t), runtime.execute(t)); },
+                                           .stop = [&] { runtime.stop(); say("stop"); },
+                                           .clear_fault = [&] {
+                                             say(runtime.clearFault() ? "fault cleared" : "fault persists");
+                                           }});
+  dds::StatusPublisher status(domain);
+  std::signal(SIGINT, onRunStopSignal);
+  std::signal(SIGTERM, onRunStopSignal);
+  say("running on domain " + std::to_string(domain_id) + "; status on rt/pivot/status");
+
+  const double status_period = 1.0 / backends.camera->frameRate();
+  const auto start = std::chrono::steady_clock::now();
+  std::string last_state;
+  runtime::Telemetry t;
+  for (int k = 1; !g_run_stop; ++k) {
+    runtime.telemetry(t);
+    dds::ServoStatusSample s = dds::statusFromFeedback(t.session, std::chrono::duration<double>(
+                                                                     std::chrono::system_clock::now().time_since_epoch())
+                                                                     .count());
+    s.time_s = t.time_s;
+    if (t.robot_link != runtime::RobotLink::Ok && s.reason.empty()) s.reason = std::string("robot_") + runtime::toString(t.robot_link);
+    if (dds_robot) {
+      const dds::RobotBackendStats rs = dds_robot->stats();
+      s.refused_joint_states = static_cast<std::uint32_t>(rs.states_refused);
+      s.last_refusal = rs.last_refusal;
+    }
+    if (dds_camera) {
+      const dds::CameraBackendStats cs = dds_camera->stats();
+      s.refused_frames = static_cast<std::uint32_t>(cs.frames_refused);
+      if (!cs.last_refusal.empty()) s.last_refusal = cs.last_refusal;
+    }
+    status.publish(s);
+    const std::string now = s.state + " " + s.reason + " robot " + runtime::toString(t.robot_link);
+    if (now != last_state) say(now);
+    last_state = now;
+    if (o.duration_s > 0.0 && k * status_period >= o.duration_s) break;
+    std::this_thread::sleep_until(start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
+                                              std::chrono::duration<double>(k * status_period)));
+  }
+  runtime.shutdown();
+  if (!o.graph_dir.empty()) {
+    runtime.session().graphSnapshot().save(o.graph_dir);
+    say("graph saved to " + o.graph_dir);
+  }
+  runtime.telemetry(t);
+  if (o.json) {
+    nlohmann::json out{{"state", servo::toString(t.session.state)},
+                       {"reason", servo::toString(t.session.reason)},
+                       {"robot_link", runtime::toString(t.robot_link)},
+                       {"ticks", t.ticks},
+                       {"commands_sent", t.commands_sent},
+                       {"commands_refused", t.commands_refused},
+                       {"frames_processed", t.frames_processed},
+                       {"p99_period_s", t.p99_period_s}};
+    if (dds_robot) {
+      const dds::RobotBackendStats rs = dds_robot->stats();
+      out["robot"] = {{"states_received", rs.states_received},      {"states_refused", rs.states_refused},
+                      {"last_refusal", rs.last_refusal},            {"commands_published", rs.commands_published},
+                      {"commands_scaled", rs.commands_scaled},      {"commands_refused", rs.commands_refused},
+                      {"last_command_refusal", rs.last_command_refusal}};
+    }
+    if (dds_camera) {
+      const dds::CameraBackendStats cs = dds_camera->stats();
+      out["camera"] = {{"frames_received", cs.frames_received}, {"frames_refused", cs.frames_refused},
+                       {"last_refusal", cs.last_refusal}};
+    }
+    std::cout << out.dump(2) << "\n";
+  }
+  return 0;
+}
+
+const Command run_command{
+    "run", "Run the servo on a DDS robot and camera (lbr_fri_ros2_stack / ros2_control and a ROS 2 image topic)",
+    [](CLI::App& app) -> RunFunction {
+      auto o = std::make_shared<RunOptions>();
+      app.add_option("--robot", o->robot, "robot backend: lbr[:NS] or ros2-control[:NS]")->capture_default_str();
+      app.add_option("--camera", o->camera, "camera backend: ros2[:TOPIC]")->capture_default_str();
+      app.add_option("--urdf", o->urdf, "robot description (URDF); default: pivot's LBR Med 7 + Storz scopes");
+      app.add_option("--scope", o->scope, "endoscope")->check(CLI::IsMember({"tilt", "straight"}));
+      app.add_option("--graph", o->graph_dir, "view-graph folder: loaded at start if present, saved on exit");
+      app.add_option("--domain", o->domain, "DDS domain id (default: ROS_DOMAIN_ID or 0)");
+      app.add_option("--wait", o->wait_s, "start-up: seconds to wait for the first joint state and frame")->capture_default_str();
+      app.add_option("--duration", o->duration_s, "stop after this many seconds (0: until SIGINT/SIGTERM)");
+      app.add_flag("--init-rcm,!--no-init-rcm", o->init_rcm, "initialise the RCM at the scope tip at start (the paper's protocol)");
+      app.add_flag("--json", o->json, "print a JSON summary on exit");
+      return [o] { return runRun(*o); };
+    }};
+
+}  // namespace
+}  // namespace pivot::apps
