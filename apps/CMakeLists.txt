@@ -29,6 +29,10 @@ if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/gui/CMakeLists.txt" AND PIVOT_BUILD_GUI A
   add_subdirectory(gui)
 endif()
 install(TARGETS pivot RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+# `pivot scenario --dds` runs the simulator over DDS when the dds layer is built.
+if(TARGET pivot::dds)
+  target_compile_definitions(pivot PRIVATE PIVOT_HAVE_DDS=1)
+endif()
 # `pivot homography` computes the task error through the control layer when it is built.
 if(TARGET pivot::control)
   target_compile_definitions(pivot PRIVATE PIVOT_HAVE_CONTROL=1)

@@ -3,6 +3,10 @@
 
 #include "scenario.hpp"
 
+#if PIVOT_HAVE_DDS
+#include <pivot/dds/backends.hpp>
+#endif
+
 #include <cstdio>
 #include <filesystem>
 #include <fstream>
@@ -20,6 +24,8 @@ struct ScenarioOptions {
   bool no_figures = false;
   double latency_s = scenario::Options{}.vision_latency_s;
   bool quiet = false;
+  bool dds = false;      ///< the simulator in a child process (pivot sim-serve), reached only through DDS
+  int dds_domain = -1;   ///< its DDS domain (default ROS_DOMAIN_ID or 0)
 };
 
 int runScenario(const ScenarioOptions& o) {
@@ -35,6 +41,17 @@ int runScenario(const ScenarioOptions& o) {
   options.out_dir = o.out;
   options.write_figures = !o.no_figures;
   options.vision_latency_s = o.latency_s;
+#if PIVOT_HAVE_DDS
+  if (o.dds) {
+    options.make_backends = [o](const runtime::BackendRequest& request) {
+      dds::SimServeOptions serve;
+      serve.pivot_executable = std::filesystem::read_symlink("/proc/self/exe").string();
+      serve.domain = o.dds_domain >= 0 ? o.dds_domain : dds::domainIdFromEnvironment();
+      serve.extra_arguments = {"--insert", "0"};  // the scenario starts at the authors' start pose
+      return dds::makeSimServeBackends(request, serve);
+    };
+  }
+#endif
   if (!o.quiet) options.progress = [](const std::string& line) { std::fprintf(stderr, "%s\n", line.c_str()); };
 
   std::vector<scenario::Metrics> runs;
@@ -70,6 +87,11 @@ const Command scenario_command{
           ->capture_default_str();
       app.add_flag("--no-figures", o->no_figures, "skip the PNG figures");
       app.add_flag("--quiet", o->quiet, "no progress lines");
+#if PIVOT_HAVE_DDS
+      app.add_flag("--dds", o->dds,
+                   "run the simulator as `pivot sim-serve` in a child process and reach it only through DDS (wall-clock time)");
+      app.add_option("--dds-domain", o->dds_domain, "DDS domain id for --dds (default: ROS_DOMAIN_ID or 0)");
+#endif
       app.footer("Exit status: 0 when every scenario succeeded, 2 when one failed, 1 on an error.");
       return [o] { return runScenario(*o); };
     }};

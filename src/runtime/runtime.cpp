@@ -479,10 +479,14 @@ bool Runtime::runWhile(const std::function<bool(const Telemetry&)>& keep_running
     s.loop(1e300, &wrapped, deadline);
     return stopped_by_predicate;
   }
+  // Wall clock: the telemetry of a tick that began before the caller's last request (e.g. execute) may
+  // not show it yet; judge only ticks that began after this call.
   Telemetry t;
+  telemetry(t);
+  const std::uint64_t first_tick = t.ticks;
   while (s.running && s.backends.clock->now() < deadline) {
     telemetry(t);
-    if (!keep_running(t)) return true;
+    if (t.ticks > first_tick + 1 && !keep_running(t)) return true;
     s.backends.clock->sleepUntil(s.backends.clock->now() + s.period);
   }
   return false;

@@ -15,4 +15,9 @@ if(TARGET pivot::sim)
   target_compile_definitions(test_dds_sim_serve PRIVATE PIVOT_DDS_LOOPBACK_CONFIG="${PIVOT_DDS_LOOPBACK_CONFIG}"
     PIVOT_EXECUTABLE="$<TARGET_FILE:pivot>")
   add_dependencies(test_dds_sim_serve pivot)
+  # pivot sim-serve and pivot run as separate processes; the test only on the bus.
+  pivot_add_test(NAME test_dds_faults SOURCES test_dds_faults.cpp LIBS pivot_dds_internal LABELS integration TIMEOUT 300)
+  target_compile_definitions(test_dds_faults PRIVATE PIVOT_DDS_LOOPBACK_CONFIG="${PIVOT_DDS_LOOPBACK_CONFIG}"
+    PIVOT_EXECUTABLE="$<TARGET_FILE:pivot>")
+  add_dependencies(test_dds_faults pivot)
 endif()
