@@ -22,4 +22,10 @@ endforeach()
 if(TARGET bench_dds)
   target_compile_definitions(bench_dds PRIVATE
     PIVOT_BENCH_DDS_LOOPBACK_CONFIG="${PROJECT_SOURCE_DIR}/test/dds/cyclonedds-loopback.xml")
+  if(PIVOT_BUILD_TESTS)
+    # CI's short run of the DDS benchmark on loopback (figures printed, never asserted).
+    add_test(NAME dds.bench_short COMMAND bench_dds)
+    set_tests_properties(dds.bench_short PROPERTIES LABELS integration TIMEOUT 120
+      ENVIRONMENT "PIVOT_BENCH_DDS_SECONDS=3;PIVOT_BENCH_DDS_STATES=500;PIVOT_MODELS_DIR=${PIVOT_MODELS_SOURCE_DIR}")
+  endif()
 endif()
