@@ -3,6 +3,10 @@
 // the camera rate and takes capture / execute / stop / clear_fault requests on rt/pivot/* (README,
 // "pivot on the bus").
 #include "command.hpp"
+#if PIVOT_HAVE_GUI
+#include "gui/http_server.hpp"
+#include "gui/live_system.hpp"
+#endif
 
 #include <pivot/dds/backends.hpp>
 #include <pivot/dds/camera_backend.hpp>
@@ -39,6 +43,7 @@ struct RunOptions {
   double duration_s = 0.0;
   bool init_rcm = true;
   bool json = false;
+  int gui_port = -1;  ///< ≥ 0: serve the browser GUI on 127.0.0.1:PORT (0 picks one)
 };
 
 void say(const std::string& line) { std::fprintf(stderr, "pivot run: %s\n", line.c_str()); }
@@ -48,8 +53,6 @@ int runRun(const RunOptions& o) {
   const std::string urdf = o.urdf.empty() ? robot::defaultUrdfPath() : o.urdf;
   const robot::RobotModel model = robot::loadEndoscopeRobot(urdf, scope);
 
-  runtime::BackendFactory factory;
-  dds::registerBackends(factory);
   runtime::BackendRequest request;
   request.robot = o.robot;
   request.camera = o.camera;
@@ -60,38 +63,80 @@ int runRun(const RunOptions& o) {
   request.options["wait_s"] = std::to_string(o.wait_s);
   say("waiting for the first joint state of " + o.robot + " and the first frame of " + o.camera + " (at most " +
       std::to_string(o.wait_s) + " s each)");
-  runtime::Backends backends;
+  int domain_id = 0;
   try {
-    backends = factory.make(request);
+    domain_id = dds::domainOf(request);
   } catch (const runtime::BackendError& e) {
     std::cerr << "pivot run: " << e.what() << "\n";
     return 3;
   }
-  const int domain_id = dds::domainOf(request);
-  auto domain = dds::sharedDomain(domain_id);
-  auto* dds_robot = dynamic_cast<dds::DdsRobot*>(backends.robot.get());
-  auto* dds_camera = dynamic_cast<dds::DdsCamera*>(backends.camera.get());
 
-  runtime::RuntimeOptions runtime_options;
-  runtime_options.realtime_priority = true;
-  runtime::Runtime runtime(model, scope, backends, {}, runtime_options);
-  if (!o.graph_dir.empty() && std::filesystem::is_regular_file(std::filesystem::path(o.graph_dir) / "graph.json")) {
-    const vision::HomographyEstimator estimator(runtime.session().params().homography);
-    servo::ViewGraph graph = servo::ViewGraph::load(o.graph_dir, estimator);
-    const int views = graph.numViews();
-    if (const servo::Response r = runtime.session().replaceGraph(std::move(graph)); !r) {
-      std::cerr << "pivot run: the graph in " << o.graph_dir << " was refused: " << servo::describe(r.reason) << "\n";
+  // The runtime: the GUI's live system over the same backends (--gui), else a runtime of our own.
+  std::unique_ptr<runtime::Runtime> own_runtime;
+  runtime::Runtime* runtime_ptr = nullptr;
+#if PIVOT_HAVE_GUI
+  std::unique_ptr<gui::LiveSystem> live;
+  std::unique_ptr<gui::GuiServer> server;
+#endif
+  try {
+    if (o.gui_port >= 0) {
+#if PIVOT_HAVE_GUI
+      gui::LiveOptions live_options;
+      live_options.robot = o.robot;
+      live_options.camera = o.camera;
+      live_options.urdf_path = o.urdf;
+      live_options.scope = o.scope;
+      live_options.backend_options = request.options;
+      if (!o.graph_dir.empty()) live_options.graph_dir = o.graph_dir;
+      live = std::make_unique<gui::LiveSystem>(live_options);  // initialises the RCM, loads the graph
+      gui::ServerOptions server_options;
+      server_options.port = o.gui_port;
+      server = std::make_unique<gui::GuiServer>(*live, server_options);
+      live->start();
+      server->start();
+      runtime_ptr = &live->runtime();
+      say("GUI on http://127.0.0.1:" + std::to_string(server->port()) + "/");
+#else
+      std::cerr << "pivot run: --gui needs the GUI (built with PIVOT_BUILD_GUI and the simulator layer)\n";
       return 2;
+#endif
+    } else {
+      runtime::BackendFactory factory;
+      dds::registerBackends(factory);
+      runtime::RuntimeOptions runtime_options;
+      runtime_options.realtime_priority = true;
+      own_runtime = std::make_unique<runtime::Runtime>(model, scope, factory.make(request), servo::SessionParams{},
+                                                       runtime_options);
+      runtime_ptr = own_runtime.get();
     }
-    say("loaded " + std::to_string(views) + " views from " + o.graph_dir);
+  } catch (const runtime::BackendError& e) {
+    std::cerr << "pivot run: " << e.what() << "\n";
+    return 3;
   }
-  runtime.start();
-  if (o.init_rcm) {
-    if (const servo::Response r = runtime.initialiseRcm(); !r) {
-      std::cerr << "pivot run: cannot initialise the RCM: " << servo::describe(r.reason) << "\n";
-      return 2;
+  runtime::Runtime& runtime = *runtime_ptr;
+  auto domain = dds::sharedDomain(domain_id);
+  auto* dds_robot = dynamic_cast<dds::DdsRobot*>(runtime.backends().robot.get());
+  auto* dds_camera = dynamic_cast<dds::DdsCamera*>(runtime.backends().camera.get());
+
+  if (own_runtime) {
+    if (!o.graph_dir.empty() && std::filesystem::is_regular_file(std::filesystem::path(o.graph_dir) / "graph.json")) {
+      const vision::HomographyEstimator estimator(runtime.session().params().homography);
+      servo::ViewGraph graph = servo::ViewGraph::load(o.graph_dir, estimator);
+      const int views = graph.numViews();
+      if (const servo::Response r = runtime.session().replaceGraph(std::move(graph)); !r) {
+        std::cerr << "pivot run: the graph in " << o.graph_dir << " was refused: " << servo::describe(r.reason) << "\n";
+        return 2;
+      }
+      say("loaded " + std::to_string(views) + " views from " + o.graph_dir);
     }
-    say("RCM initialised at the scope tip (lambda = 1)");
+    runtime.start();
+    if (o.init_rcm) {
+      if (const servo::Response r = runtime.initialiseRcm(); !r) {
+        std::cerr << "pivot run: cannot initialise the RCM: " << servo::describe(r.reason) << "\n";
+        return 2;
+      }
+      say("RCM initialised at the scope tip (lambda = 1)");
+    }
   }
 
   auto log = [](const std::string& what, const servo::Response& r) {
@@ -109,7 +154,7 @@ int runRun(const RunOptions& o) {
   std::signal(SIGTERM, onRunStopSignal);
   say("running on domain " + std::to_string(domain_id) + "; status on rt/pivot/status");
 
-  const double status_period = 1.0 / backends.camera->frameRate();
+  const double status_period = 1.0 / runtime.backends().camera->frameRate();
   const auto start = std::chrono::steady_clock::now();
   std::string last_state;
   runtime::Telemetry t;
@@ -138,6 +183,9 @@ int runRun(const RunOptions& o) {
     std::this_thread::sleep_until(start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
                                               std::chrono::duration<double>(k * status_period)));
   }
+#if PIVOT_HAVE_GUI
+  if (server) server->stop();
+#endif
   runtime.shutdown();
   if (!o.graph_dir.empty()) {
     runtime.session().graphSnapshot().save(o.graph_dir);
@@ -184,6 +232,8 @@ const Command run_command{
       app.add_option("--duration", o->duration_s, "stop after this many seconds (0: until SIGINT/SIGTERM)");
       app.add_flag("--init-rcm,!--no-init-rcm", o->init_rcm, "initialise the RCM at the scope tip at start (the paper's protocol)");
       app.add_flag("--json", o->json, "print a JSON summary on exit");
+      app.add_option("--gui", o->gui_port, "also serve the browser GUI on 127.0.0.1:PORT (0 picks a free port)")
+          ->check(CLI::Range(0, 65535));
       return [o] { return runRun(*o); };
     }};
 

@@ -16,6 +16,12 @@ add_library(pivot_gui STATIC live_system.cpp)
 target_link_libraries(pivot_gui PUBLIC pivot_gui_http pivot::runtime pivot::servo pivot::sim ${OpenCV_LIBS} PRIVATE pivot_options)
 
 target_link_libraries(pivot PRIVATE pivot_gui)
+target_compile_definitions(pivot PRIVATE PIVOT_HAVE_GUI=1)
+# The live system also builds DDS backends by name (pivot run --gui) when the dds layer is built.
+if(TARGET pivot::dds)
+  target_link_libraries(pivot_gui PRIVATE pivot::dds)
+  target_compile_definitions(pivot_gui PRIVATE PIVOT_GUI_HAVE_DDS=1)
+endif()
 
 # The page and the npm files it loads (only the dist files of the packages it uses, never node_modules).
 install(FILES ${PROJECT_SOURCE_DIR}/web/index.html ${PROJECT_SOURCE_DIR}/web/app.js ${PROJECT_SOURCE_DIR}/web/style.css

@@ -3,6 +3,9 @@
 
 #include <pivot/robot/endoscope.hpp>
 #include <pivot/runtime/backend_factory.hpp>
+#if PIVOT_GUI_HAVE_DDS
+#include <pivot/dds/backends.hpp>
+#endif
 #include <pivot/sim/backend.hpp>
 
 #include <opencv2/imgcodecs.hpp>
@@ -81,6 +84,9 @@ LiveSystem::LiveSystem(LiveOptions options) : options_(std::move(options)) {
 
   runtime::BackendFactory factory;
   sim::registerBackends(factory);
+#if PIVOT_GUI_HAVE_DDS
+  dds::registerBackends(factory);
+#endif
   runtime::BackendRequest request;
   request.robot = options_.robot;
   request.camera = options_.camera;
