@@ -159,7 +159,10 @@ class Ros2Camera final : public DdsCamera {
     {
       std::lock_guard lock(mutex_);
       frame_.image = bgr;
-      frame_.time_s = clock_->now();
+      // Capture time on the runtime's clock: the header stamp (system time, ROS's convention) taken
+      // back by its age; a stamp from another time base (age < 0 or ≥ 5 s) counts as captured now.
+      const double age = arrival - detail::seconds(msg.header.stamp);
+      frame_.time_s = clock_->now() - (age >= 0.0 && age < 5.0 ? age : 0.0);
       frame_.sequence += 1;
       ++stats_.frames_received;
       last_frame_steady_s_ = detail::steadySeconds();

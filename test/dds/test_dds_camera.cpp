@@ -72,9 +72,14 @@ TEST_F(DdsCamera, FramesInEveryEncodingArriveAsBgrWithTheCalibration) {
   ASSERT_TRUE(waitFor([&] { return camera->latestFrame(frame) && frame.sequence == 2; }));
   EXPECT_EQ(frame.image.at<cv::Vec3b>(47, 63), cv::Vec3b(10, 20, 30)) << "rgb8 is delivered as BGR";
 
-  publisher.publish(cv::Mat(48, 64, CV_8UC1, cv::Scalar(77)), "mono8", 1.3);
+  // A recent system-time stamp: the frame's time is its capture time on the runtime's clock.
+  const double system_now =
+      std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
+  publisher.publish(cv::Mat(48, 64, CV_8UC1, cv::Scalar(77)), "mono8", system_now - 0.25);
   ASSERT_TRUE(waitFor([&] { return camera->latestFrame(frame) && frame.sequence == 3; }));
   EXPECT_EQ(frame.image.at<cv::Vec3b>(0, 0), cv::Vec3b(77, 77, 77));
+  EXPECT_LT(frame.time_s, clock_->now() - 0.2) << "capture time, not arrival";
+  EXPECT_GT(frame.time_s, clock_->now() - 5.0);
   EXPECT_EQ(camera->stats().frames_received, 3u);
   EXPECT_EQ(camera->stats().frames_refused, 0u);
 }

@@ -5,7 +5,8 @@
 /// (/endoscope/camera_info). Encodings rgb8, bgr8, mono8 (delivered as BGR 8 bit); K and D (plumb_bob)
 /// from CameraInfo. A frame whose size disagrees with its camera_info, an unknown encoding or
 /// inconsistent data length is refused and counted (stats(), with the reason). Frames are ignored
-/// until the first camera_info has arrived.
+/// until the first camera_info has arrived. Frame::time_s is the capture time (header stamp, system time)
+/// on the runtime's clock when the stamp is recent, else the arrival time.
 
 #include <pivot/dds/domain.hpp>
 #include <pivot/runtime/ports.hpp>
