@@ -29,3 +29,8 @@ if(TARGET bench_dds)
       ENVIRONMENT "PIVOT_BENCH_DDS_SECONDS=3;PIVOT_BENCH_DDS_STATES=500;PIVOT_MODELS_DIR=${PIVOT_MODELS_SOURCE_DIR}")
   endif()
 endif()
+# The KDL baseline of bench_robot reaches the chain through the robot layer's private header.
+if(TARGET bench_robot)
+  target_link_libraries(bench_robot PRIVATE orocos-kdl)
+  target_include_directories(bench_robot PRIVATE ${PROJECT_SOURCE_DIR}/src/robot)
+endif()
