@@ -2,7 +2,7 @@
 # its layer's target exists (cmd_gui_* also needs PIVOT_BUILD_GUI).
 add_executable(pivot main.cpp)
 target_link_libraries(pivot PRIVATE pivot_options CLI11::CLI11 nlohmann_json::nlohmann_json spdlog::spdlog Threads::Threads)
-foreach(layer robot control vision servo sim gui)
+foreach(layer robot control vision servo sim dds gui)
   set(layer_target pivot::${layer})
   if(layer STREQUAL "gui")
     if(NOT PIVOT_BUILD_GUI OR NOT TARGET pivot::sim)
@@ -12,6 +12,10 @@ foreach(layer robot control vision servo sim gui)
     continue()
   endif()
   file(GLOB layer_sources CONFIGURE_DEPENDS "${CMAKE_CURRENT_SOURCE_DIR}/cmd_${layer}_*.cpp")
+  # cmd_dds_sim_*.cpp (the simulator served over DDS) also needs the sim layer.
+  if(layer STREQUAL "dds" AND NOT TARGET pivot::sim)
+    list(FILTER layer_sources EXCLUDE REGEX "cmd_dds_sim_")
+  endif()
   target_sources(pivot PRIVATE ${layer_sources})
   if(TARGET ${layer_target})
     target_link_libraries(pivot PRIVATE ${layer_target})
@@ -25,6 +29,10 @@ if(EXISTS "${CMAKE_CURRENT_SOURCE_DIR}/gui/CMakeLists.txt" AND PIVOT_BUILD_GUI A
   add_subdirectory(gui)
 endif()
 install(TARGETS pivot RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+# `pivot scenario --dds` runs the simulator over DDS when the dds layer is built.
+if(TARGET pivot::dds)
+  target_compile_definitions(pivot PRIVATE PIVOT_HAVE_DDS=1)
+endif()
 # `pivot homography` computes the task error through the control layer when it is built.
 if(TARGET pivot::control)
   target_compile_definitions(pivot PRIVATE PIVOT_HAVE_CONTROL=1)

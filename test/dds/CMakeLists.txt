@@ -1,0 +1,25 @@
+# DDS tests run on loopback only (cyclonedds-loopback.xml), each on a domain id of its own.
+set(PIVOT_DDS_LOOPBACK_CONFIG "${CMAKE_CURRENT_SOURCE_DIR}/cyclonedds-loopback.xml")
+pivot_add_test(NAME test_dds_layout SOURCES test_dds_layout.cpp LIBS pivot_dds_internal)
+target_compile_definitions(test_dds_layout PRIVATE PIVOT_DDS_LOOPBACK_CONFIG="${PIVOT_DDS_LOOPBACK_CONFIG}")
+pivot_add_test(NAME test_dds_robot SOURCES test_dds_robot.cpp LIBS pivot_dds_internal pivot::robot)
+target_compile_definitions(test_dds_robot PRIVATE PIVOT_DDS_LOOPBACK_CONFIG="${PIVOT_DDS_LOOPBACK_CONFIG}")
+pivot_add_test(NAME test_dds_camera SOURCES test_dds_camera.cpp LIBS pivot_dds_internal pivot::robot)
+target_compile_definitions(test_dds_camera PRIVATE PIVOT_DDS_LOOPBACK_CONFIG="${PIVOT_DDS_LOOPBACK_CONFIG}")
+pivot_add_test(NAME test_dds_status SOURCES test_dds_status.cpp LIBS pivot_dds_internal)
+target_compile_definitions(test_dds_status PRIVATE PIVOT_DDS_LOOPBACK_CONFIG="${PIVOT_DDS_LOOPBACK_CONFIG}")
+pivot_add_test(NAME test_dds_factory SOURCES test_dds_factory.cpp LIBS pivot_dds_internal)
+target_compile_definitions(test_dds_factory PRIVATE PIVOT_DDS_LOOPBACK_CONFIG="${PIVOT_DDS_LOOPBACK_CONFIG}")
+if(TARGET pivot::sim)
+  # The simulator served over DDS, in a child process (the pivot program).
+  pivot_add_test(NAME test_dds_sim_serve SOURCES test_dds_sim_serve.cpp LIBS pivot_dds_internal pivot::robot
+    LABELS integration TIMEOUT 300)
+  target_compile_definitions(test_dds_sim_serve PRIVATE PIVOT_DDS_LOOPBACK_CONFIG="${PIVOT_DDS_LOOPBACK_CONFIG}"
+    PIVOT_EXECUTABLE="$<TARGET_FILE:pivot>")
+  add_dependencies(test_dds_sim_serve pivot)
+  # pivot sim-serve and pivot run as separate processes; the test only on the bus.
+  pivot_add_test(NAME test_dds_faults SOURCES test_dds_faults.cpp LIBS pivot_dds_internal LABELS integration TIMEOUT 300)
+  target_compile_definitions(test_dds_faults PRIVATE PIVOT_DDS_LOOPBACK_CONFIG="${PIVOT_DDS_LOOPBACK_CONFIG}"
+    PIVOT_EXECUTABLE="$<TARGET_FILE:pivot>")
+  add_dependencies(test_dds_faults pivot)
+endif()
