@@ -50,7 +50,7 @@ int runScenario(const ScenarioOptions& o) {
       dds::SimServeOptions serve;
       serve.pivot_executable = std::filesystem::read_symlink("/proc/self/exe").string();
       serve.domain = o.dds_domain >= 0 ? o.dds_domain : dds::domainIdFromEnvironment();
-      serve.extra_arguments = {"--insert", "0"};  // the scenario starts at the authors' start pose
+      serve.extra_arguments = {"--insert", "0"};  // the scenario starts at the arm's start pose (URDF passed by the request)
       return dds::makeSimServeBackends(request, serve);
     };
   }
