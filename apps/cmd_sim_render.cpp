@@ -8,6 +8,7 @@
 #include <cstdio>
 #include <iostream>
 #include <memory>
+#include <stdexcept>
 
 namespace pivot::apps {
 namespace {
@@ -26,6 +27,8 @@ struct SimRenderOptions {
   double phantom_rotation_deg = 0.0, phantom_tilt_deg = 0.0;
   std::vector<double> instrument_insertion{-0.02, -0.02};
   std::string save_texture, save_mjcf;
+  std::string conditions = "realistic";
+  std::vector<std::string> overrides;
 };
 
 int runSimRender(const SimRenderOptions& o) {
@@ -35,6 +38,13 @@ int runSimRender(const SimRenderOptions& o) {
   options.texture_seed = o.texture_seed;
   options.texture_path = o.texture;
   options.endoscope_size_px = o.size;
+  try {
+    options.conditions = sim::loadConditions(o.conditions);
+    for (const auto& assignment : o.overrides) sim::applyConditionOverride(options.conditions, assignment);
+  } catch (const sim::ConditionsError& e) {
+    std::cerr << "pivot sim-render: " << e.what() << "\n";
+    return 1;
+  }
   sim::Simulation simulation(options);
 
   Eigen::VectorXd q;
@@ -46,9 +56,11 @@ int runSimRender(const SimRenderOptions& o) {
     const std::vector<double> values = parseDoubleList(o.q_text, "--q");
     q = Eigen::Map<const Eigen::VectorXd>(values.data(), static_cast<Eigen::Index>(values.size()));
   }
-  // Drive the arm there (the simulated FRI arm tracks the command) and let it settle.
-  if (!simulation.robot().commandJointPositions(q)) {
-    std::cerr << "pivot sim-render: the command was refused (wrong size or outside the joint limits)\n";
+  // Put the arm there (a jump command would fault the realistic arm's CommandGuard) and let the world settle.
+  try {
+    simulation.placeArm(q);
+  } catch (const std::invalid_argument&) {
+    std::cerr << "pivot sim-render: the joint positions are refused (wrong size or outside the joint limits)\n";
     return 2;
   }
   simulation.setPhantomPose({o.phantom_rotation_deg * M_PI / 180.0, o.phantom_tilt_deg * M_PI / 180.0});
@@ -105,6 +117,8 @@ const Command sim_render_command{
           ->expected(2);
       app.add_option("--save-texture", o->save_texture, "also write the tissue texture PNG");
       app.add_option("--save-mjcf", o->save_mjcf, "also write the generated MJCF");
+      app.add_option("--conditions", o->conditions, "ideal, realistic (default), harsh, or a conditions YAML file");
+      app.add_option("--set", o->overrides, "override a condition: section.field=value (repeatable)");
       return [o] { return runSimRender(*o); };
     }};
 

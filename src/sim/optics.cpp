@@ -101,11 +101,61 @@ Optics::Optics(const OpticsConfig& config) : config_(config) {
   }
 }
 
-void Optics::apply(const cv::Mat& rgb_bottom_up, std::uint64_t frame_index, cv::Mat& out) const {
+namespace {
+
+/// A normalised line kernel along @p d (pixels), centred: the image of a point moving by d during the
+/// exposure at constant speed.
+cv::Mat motionKernel(cv::Point2d d) {
+  const double length = std::hypot(d.x, d.y);
+  const int half = static_cast<int>(std::ceil(length / 2.0)) + 1;
+  const int side = 2 * half + 1;
+  cv::Mat kernel(side, side, CV_32F, cv::Scalar(0));
+  const int samples = std::max(2, static_cast<int>(std::ceil(length * 4)));
+  for (int s = 0; s < samples; ++s) {
+    const double t = (s + 0.5) / samples - 0.5;
+    const double x = half + t * d.x, y = half + t * d.y;
+    const int x0 = static_cast<int>(std::floor(x)), y0 = static_cast<int>(std::floor(y));
+    const double fx = x - x0, fy = y - y0;
+    kernel.at<float>(y0, x0) += static_cast<float>((1 - fx) * (1 - fy));
+    kernel.at<float>(y0, x0 + 1) += static_cast<float>(fx * (1 - fy));
+    kernel.at<float>(y0 + 1, x0) += static_cast<float>((1 - fx) * fy);
+    kernel.at<float>(y0 + 1, x0 + 1) += static_cast<float>(fx * fy);
+  }
+  kernel /= cv::sum(kernel)[0];
+  return kernel;
+}
+
+}  // namespace
+
+double Optics::meanInsideFov(const cv::Mat& bgr) const {
+  const cv::Size size = config_.camera.image_size;
+  double sum = 0.0;
+  std::size_t n = 0;
+  for (int v = 0; v < size.height; v += 4) {
+    const std::uint8_t* row = bgr.ptr<std::uint8_t>(v);
+    const std::uint16_t* gain = gain_.data() + static_cast<std::size_t>(v) * static_cast<std::size_t>(size.width);
+    for (int u = 0; u < size.width; u += 4) {
+      if (gain[u] < 128) continue;
+      sum += 0.114 * row[3 * u] + 0.587 * row[3 * u + 1] + 0.299 * row[3 * u + 2];
+      ++n;
+    }
+  }
+  return n ? sum / static_cast<double>(n) : 0.0;
+}
+
+void Optics::apply(const cv::Mat& rgb_bottom_up, std::uint64_t frame_index, cv::Mat& out,
+                   const FrameEffects& effects) const {
   const cv::Size size = config_.camera.image_size;
   cv::Mat warped;
   cv::remap(rgb_bottom_up, warped, map1_, map2_, cv::INTER_LINEAR, cv::BORDER_CONSTANT, cv::Scalar::all(0));
+  if (std::hypot(effects.blur_px.x, effects.blur_px.y) >= 0.5) {
+    cv::filter2D(warped, warped, -1, motionKernel(effects.blur_px), cv::Point(-1, -1), 0, cv::BORDER_REPLICATE);
+  }
   out.create(size, CV_8UC3);
+  if (effects.active()) {
+    applyWithEffects(warped, frame_index, out, effects);
+    return;
+  }
   const std::size_t offset =
       config_.noise_sigma > 0.0 ? splitmix64(config_.noise_seed ^ splitmix64(frame_index)) % noise_period_ : 0;
   const std::int16_t* noise = noise_.data() + offset;
@@ -122,6 +172,39 @@ void Optics::apply(const cv::Mat& rgb_bottom_up, std::uint64_t frame_index, cv::
         int value = (src[3 * u + 2 - c] * g + 128) >> 8;
         if (noisy) value += n[3 * u + c];
         dst[3 * u + c] = static_cast<std::uint8_t>(std::clamp(value, 0, 255));
+      }
+    }
+  }
+}
+
+void Optics::applyWithEffects(const cv::Mat& warped, std::uint64_t frame_index, cv::Mat& out,
+                              const FrameEffects& fx) const {
+  const cv::Size size = config_.camera.image_size;
+  const std::size_t offset =
+      config_.noise_sigma > 0.0 ? splitmix64(config_.noise_seed ^ splitmix64(frame_index)) % noise_period_ : 0;
+  const std::int16_t* noise = noise_.data() + offset;
+  const bool noisy = config_.noise_sigma > 0.0;
+  // Light → (vignetting, field stop) → AE gain → haze veil → sensor noise → black level offset and
+  // compression of the range above it; the sensor saturates at 255.
+  const float gain = static_cast<float>(fx.gain) / 256.0f;
+  const float haze = static_cast<float>(fx.haze);
+  const float veil = 150.0f;
+  const float black = static_cast<float>(fx.black_level);
+  const float range = (255.0f - black) / 255.0f;
+  for (int v = 0; v < size.height; ++v) {
+    const std::uint8_t* src = warped.ptr<std::uint8_t>(v);
+    std::uint8_t* dst = out.ptr<std::uint8_t>(v);
+    const std::uint16_t* g = gain_.data() + static_cast<std::size_t>(v) * static_cast<std::size_t>(size.width);
+    const std::int16_t* n = noise + static_cast<std::size_t>(v) * static_cast<std::size_t>(size.width) * 3;
+    for (int u = 0; u < size.width; ++u) {
+      const float pixel_gain = static_cast<float>(g[u]) * gain;
+      const float stop = static_cast<float>(g[u]) / 256.0f;
+      for (int c = 0; c < 3; ++c) {
+        float value = static_cast<float>(src[3 * u + 2 - c]) * pixel_gain;
+        value = (1.0f - haze) * value + haze * veil * stop;
+        if (noisy) value += static_cast<float>(n[3 * u + c]);
+        value = black + std::clamp(value, 0.0f, 255.0f) * range;
+        dst[3 * u + c] = static_cast<std::uint8_t>(std::clamp(std::lround(value), 0L, 255L));
       }
     }
   }

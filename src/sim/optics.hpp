@@ -22,6 +22,16 @@ struct OpticsConfig {
   double render_scale = 1.0;     ///< render focal / raw centre focal
 };
 
+/// Per-frame effects of a real camera head (Conditions::image), applied in the same pass as the optics.
+/// Defaults = none (the exact world's frame, bit for bit).
+struct FrameEffects {
+  cv::Point2d blur_px{0.0, 0.0};  ///< image motion over the exposure (raw-frame pixels): linear motion blur
+  double gain = 1.0;              ///< auto-exposure gain
+  double black_level = 0.0;       ///< grey level of black
+  double haze = 0.0;              ///< fraction blended towards a grey veil inside the field of view
+  bool active() const { return blur_px != cv::Point2d(0, 0) || gain != 1.0 || black_level != 0.0 || haze != 0.0; }
+};
+
 class Optics {
  public:
   explicit Optics(const OpticsConfig& config);
@@ -31,11 +41,15 @@ class Optics {
   double renderFocalPx() const { return render_focal_; }
   /// @p rgb_bottom_up: renderSize() RGB rows bottom to top (as glReadPixels gives them).
   /// @p frame_index selects the noise of this frame. @p out: raw BGR frame.
-  void apply(const cv::Mat& rgb_bottom_up, std::uint64_t frame_index, cv::Mat& out) const;
+  void apply(const cv::Mat& rgb_bottom_up, std::uint64_t frame_index, cv::Mat& out,
+             const FrameEffects& effects = {}) const;
+  /// Mean grey level inside the field of view of @p bgr (sampled), before any gain: for auto exposure.
+  double meanInsideFov(const cv::Mat& bgr) const;
   /// The ideal render as a top-down BGR image.
   static cv::Mat toBgrTopDown(const cv::Mat& rgb_bottom_up);
 
  private:
+  void applyWithEffects(const cv::Mat& warped, std::uint64_t frame_index, cv::Mat& out, const FrameEffects& fx) const;
   OpticsConfig config_;
   cv::Size render_size_;
   double render_fovy_deg_ = 0.0;

@@ -45,18 +45,44 @@ bool excluded(const urdf::Link& link, const SceneSpec& spec, const std::vector<s
   return false;
 }
 
+bool subtreeHasActuatedJoint(const urdf::Link& link) {  // NOLINT(misc-no-recursion)
+  for (const auto& child : link.child_links) {
+    if (!child) continue;
+    const auto& j = child->parent_joint;
+    if (j && (j->type == urdf::Joint::REVOLUTE || j->type == urdf::Joint::CONTINUOUS)) return true;
+    if (subtreeHasActuatedJoint(*child)) return true;
+  }
+  return false;
+}
+
 /// Links carrying an endoscope optical frame other than the selected one are left out, with their
 /// whole subtree: the world holds only the scope on the flange.
+/// The scope's mount (hand-eye) is the highest fixed joint below which there is neither an actuated joint
+/// nor another scope; the joints above it are the arm's (link-length errors), those below the scope's own
+/// rigid geometry (no error of their own).
 void emitLink(std::ostringstream& out, const urdf::Link& link, const SceneSpec& spec,
-              const std::vector<std::string>& excluded_tips, int indent) {  // NOLINT(misc-no-recursion)
+              const std::vector<std::string>& excluded_tips, int indent,
+              bool& below_mount) {  // NOLINT(misc-no-recursion)
   const std::string pad(static_cast<std::size_t>(indent), ' ');
   const urdf::Joint* joint = link.parent_joint.get();
   Eigen::Vector3d pos = Eigen::Vector3d::Zero();
   Eigen::Quaterniond rot = Eigen::Quaterniond::Identity();
+  bool is_mount = false;
   if (joint) {
     pos = toEigen(joint->parent_to_joint_origin_transform.position);
     rot = toEigen(joint->parent_to_joint_origin_transform.rotation);
+    bool other_scope = false;
+    for (const auto& tip : excluded_tips) other_scope = other_scope || subtreeContains(link, tip);
+    is_mount = !below_mount && joint->type == urdf::Joint::FIXED && !subtreeHasActuatedJoint(link) && !other_scope;
+    if (spec.origin_error && (!below_mount || is_mount)) {
+      const Eigen::Isometry3d error = spec.origin_error(joint->name, pos, is_mount);
+      const Eigen::Isometry3d origin = error * (Eigen::Translation3d(pos) * rot);
+      pos = origin.translation();
+      rot = Eigen::Quaterniond(origin.linear()).normalized();
+    }
   }
+  const bool restore_mount = below_mount;
+  if (is_mount) below_mount = true;
   out << pad << "<body name=\"" << link.name << "\" pos=\"" << vec(pos) << "\" quat=\"" << quat(rot) << "\">\n";
   if (joint) {
     switch (joint->type) {
@@ -134,8 +160,9 @@ void emitLink(std::ostringstream& out, const urdf::Link& link, const SceneSpec& 
   }
   for (const auto& child : link.child_links) {
     if (!child) continue;
-    if (!excluded(*child, spec, excluded_tips)) emitLink(out, *child, spec, excluded_tips, indent + 2);
+    if (!excluded(*child, spec, excluded_tips)) emitLink(out, *child, spec, excluded_tips, indent + 2, below_mount);
   }
+  below_mount = restore_mount;
   out << pad << "</body>\n";
 }
 
@@ -392,16 +419,15 @@ std::string buildMjcf(const SceneSpec& spec, SceneLayout& layout) {
       << "\" contype=\"0\" conaffinity=\"0\"/>\n";
 
   // The robot, from the URDF's root link (its world link maps to MuJoCo's world body).
+  bool below_mount = false;
   for (const auto& child : root->child_links) {
-    if (!excluded(*child, spec, excluded_tips)) emitLink(out, *child, spec, excluded_tips, 4);
+    if (!excluded(*child, spec, excluded_tips)) emitLink(out, *child, spec, excluded_tips, 4, below_mount);
   }
 
   // The phantom: a mocap body so it can be repositioned about the trocar.
   const Eigen::Quaterniond q_phantom(T_world_phantom.linear());
   out << "    <body name=\"phantom\" mocap=\"true\" pos=\"" << vec(T_world_phantom.translation()) << "\" quat=\""
       << quat(q_phantom) << "\">\n";
-  out << "      <geom name=\"organ_floor\" type=\"mesh\" mesh=\"organ_floor\" material=\"organ\" contype=\"0\" conaffinity=\"0\"/>\n";
-  out << "      <geom name=\"colon\" type=\"mesh\" mesh=\"colon\" material=\"colon\" contype=\"0\" conaffinity=\"0\"/>\n";
   out << "      <geom name=\"ceiling\" type=\"mesh\" mesh=\"ceiling\" material=\"wall\" group=\"" << kGroupEndoscopeOnly
       << "\" contype=\"0\" conaffinity=\"0\"/>\n";
   for (int k = 0; k < 4; ++k) {
@@ -438,6 +464,12 @@ std::string buildMjcf(const SceneSpec& spec, SceneLayout& layout) {
   cannula("trocar_scope", Eigen::Vector3d::Zero(), axis_phantom);
   cannula("trocar_instrument_0", layout.port_phantom[0], layout.instrument_axis_phantom[0]);
   cannula("trocar_instrument_1", layout.port_phantom[1], layout.instrument_axis_phantom[1]);
+  out << "    </body>\n";
+  // The organs: their own mocap body (the phantom's frame plus the organs' breathing motion).
+  out << "    <body name=\"organs\" mocap=\"true\" pos=\"" << vec(T_world_phantom.translation()) << "\" quat=\""
+      << quat(q_phantom) << "\">\n";
+  out << "      <geom name=\"organ_floor\" type=\"mesh\" mesh=\"organ_floor\" material=\"organ\" contype=\"0\" conaffinity=\"0\"/>\n";
+  out << "      <geom name=\"colon\" type=\"mesh\" mesh=\"colon\" material=\"colon\" contype=\"0\" conaffinity=\"0\"/>\n";
   out << "    </body>\n";
   out << "    <geom name=\"table\" type=\"box\" size=\"0.35 0.30 0.02\" pos=\""
       << vec(T_world_phantom * Eigen::Vector3d(cx, 0, shell_bottom - 0.025)) << "\" quat=\"" << quat(q_phantom)

@@ -8,6 +8,7 @@
 #include <Eigen/Geometry>
 
 #include <array>
+#include <functional>
 #include <string>
 #include <vector>
 
@@ -23,6 +24,10 @@ struct SceneSpec {
   int texture_size = 1024;
   double light_intensity = 1.0;
   int overview_width = 640, overview_height = 480;
+  /// The true arm's kinematic errors: called once per emitted joint of the arm, root to tip, with the
+  /// joint's name and its URDF origin; returns the error, in the parent frame (error ∘ origin).
+  /// @p hand_eye is true for the scope's mount on the flange. Empty: the URDF exactly.
+  std::function<Eigen::Isometry3d(const std::string& joint, const Eigen::Vector3d& origin, bool hand_eye)> origin_error;
 };
 
 /// Geometry the simulation needs besides the MJCF.

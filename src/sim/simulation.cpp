@@ -14,7 +14,10 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <deque>
 #include <mutex>
+#include <numbers>
+#include <random>
 
 namespace pivot::sim {
 namespace {
@@ -46,8 +49,9 @@ EndoscopeCameraModel makeCameraModel(const Options& o) {
   if (o.lens_distortion) {
     for (int k = 0; k < 5; ++k) cam.D(0, k) = calibration.D[k];
   }
-  cam.fov_centre_px = {o.fov_centre_x * N, o.fov_centre_y * N};
-  cam.fov_radius_px = o.fov_radius * N;
+  // Conditions: the sensor clips the circle as on the real tilt scope (scale 1, shift 0: inside the frame).
+  cam.fov_centre_px = {(o.fov_centre_x + o.conditions.image.fov_centre_shift_x) * N, o.fov_centre_y * N};
+  cam.fov_radius_px = o.fov_radius * o.conditions.image.fov_radius_scale * N;
   return cam;
 }
 
@@ -72,6 +76,13 @@ struct Simulation::Impl {
     Eigen::VectorXd q;
     PhantomPose phantom;
     std::array<InstrumentPose, kInstruments> instruments;
+    double breath = 0.0;  ///< ventilation phase: sin(2π f t + φ), scales the port and organ displacements
+  };
+  /// The shaft against the abdominal wall (true kinematics).
+  struct Wall {
+    Eigen::Vector3d p_i, p_tip, axis, p_port, p_rcm, force;
+    double insertion = 0.0, deviation = 0.0;
+    bool contact = false;
   };
 
   Options options;
@@ -88,6 +99,8 @@ struct Simulation::Impl {
   mjModel* m = nullptr;
   mjData* d = nullptr;
   std::vector<int> qpos_address;  // per robot joint
+  std::vector<int> dof_address;   // per robot joint
+  int organs_mocap = -1;
   int phantom_mocap = -1;
   std::array<int, kInstruments> instrument_mocap{-1, -1};
   int endoscope_camera = -1, overview_camera = -1;
@@ -113,6 +126,26 @@ struct Simulation::Impl {
   double last_command_time = 0.0;
   LimitViolations violations;
 
+  // Conditions: the true arm, its FRI response and sensors, the patient.
+  Conditions cond;
+  Eigen::VectorXd joint_offset;                       // true joint angle = q + joint_offset
+  Eigen::Isometry3d hand_eye_error = Eigen::Isometry3d::Identity();
+  Eigen::VectorXd q_ref;                              // what the joint servo tracks (commands after the dead time)
+  struct PendingCommand {
+    double time = 0.0;
+    Eigen::VectorXd q;
+  };
+  std::deque<PendingCommand> pending;
+  std::int64_t steps_per_measurement = 0;             // 0: a measurement every physics step (exact world)
+  servo::JointState measured;
+  Eigen::VectorXd q_measured_previous;
+  bool has_measurement = false;
+  std::mt19937_64 sensor_rng;
+  std::normal_distribution<double> gaussian{0.0, 1.0};
+  bool faulted = false;
+  std::string fault_reason;
+  Eigen::Vector3d p_port_rest = Eigen::Vector3d::Zero();
+
   // Phantom motion.
   PhantomPose phantom, phantom_from, phantom_to;
   double phantom_move_start = 0.0, phantom_move_duration = 0.0;
@@ -129,19 +162,17 @@ struct Simulation::Impl {
   std::int64_t capture_step = 0;
   std::uint64_t capture_sequence = 0;
   servo::Frame rendered_frame;
+  // Exposure: the state when the next frame's exposure began (for motion blur); auto exposure.
+  WorldState exposure_start_state, capture_exposure_state;
+  bool has_exposure_start = false, capture_has_exposure_start = false;
+  double ae_gain = 1.0;
+  FrameTruth frame_truth;
 
   // Ports.
   struct RobotPort final : servo::RobotInterface {
     Impl* impl;
     explicit RobotPort(Impl* i) : impl(i) {}
-    servo::JointState readJointState() override {
-      servo::JointState s;
-      s.time_s = impl->time();
-      s.position = impl->q;
-      s.velocity = impl->qd;
-      s.valid = true;
-      return s;
-    }
+    servo::JointState readJointState() override { return impl->readJointState(); }
     bool commandJointPositions(const Eigen::VectorXd& q_command) override { return impl->command(q_command); }
     int numJoints() const override { return impl->model.nq(); }
   } robot_port{this};
@@ -172,6 +203,24 @@ struct Simulation::Impl {
     c.render_scale = o.render_scale;
     return c;
   }
+  /// Draws the true arm's kinematic errors (seeded by the conditions): called by the scene builder for
+  /// every joint origin of the arm, root to tip, in a fixed order.
+  Eigen::Isometry3d drawOriginError(std::mt19937_64& rng, const Eigen::Vector3d& origin, bool hand_eye) {
+    std::normal_distribution<double> n(0.0, 1.0);
+    Eigen::Isometry3d e = Eigen::Isometry3d::Identity();
+    const ArmConditions& a = cond.arm;
+    if (hand_eye) {
+      const Eigen::Vector3d t(n(rng), n(rng), n(rng));
+      const Eigen::Vector3d r(n(rng), n(rng), n(rng));
+      e.translation() = a.hand_eye_translation_sigma_m * t;
+      const Eigen::Vector3d w = a.hand_eye_rotation_sigma_rad * r;
+      if (w.norm() > 0) e.linear() = Eigen::AngleAxisd(w.norm(), w.normalized()).toRotationMatrix();
+      hand_eye_error = e;
+    } else if (origin.norm() > 1e-9) {
+      e.translation() = a.link_length_sigma_m * n(rng) * origin.normalized();  // the link is longer or shorter
+    }
+    return e;
+  }
 
   explicit Impl(const Options& o)
       : options(o),
@@ -179,7 +228,9 @@ struct Simulation::Impl {
         model(loadModel(o)),
         kinematics(model),
         camera_model(makeCameraModel(o)),
-        optics(opticsConfig(o)) {
+        optics(opticsConfig(o)),
+        cond(o.conditions),
+        sensor_rng(detail::splitmix64(o.conditions.seed ^ 0x5e4503ULL)) {
     if (options.urdf_path.empty()) options.urdf_path = robot::defaultUrdfPath();
     if (options.q_initial.size() == 0) options.q_initial = robot::authorsStartConfiguration();
     if (options.q_initial.size() != model.nq()) throw SimError("q_initial has the wrong size");
@@ -193,6 +244,15 @@ struct Simulation::Impl {
     q = options.q_initial;
     qd = Eigen::VectorXd::Zero(q.size());
     q_target = q;
+    q_ref = q;
+    if (cond.arm.measurement_period_s > 0.0) {
+      steps_per_measurement = std::max<std::int64_t>(1, std::llround(cond.arm.measurement_period_s / dt));
+    }
+    // The true arm: seeded draws, joint offsets first, then the origins in the scene builder's order.
+    std::mt19937_64 draw(detail::splitmix64(cond.seed));
+    std::normal_distribution<double> unit(0.0, 1.0);
+    joint_offset = Eigen::VectorXd::Zero(q.size());
+    for (Eigen::Index j = 0; j < q.size(); ++j) joint_offset[j] = cond.arm.joint_offset_sigma_rad * unit(draw);
 
     // The trocar: the scope tip at the start configuration (λ = 1, reference §7.3).
     if (robot::forwardKinematics(model, kinematics, q) != robot::KinematicsStatus::Ok) {
@@ -213,11 +273,27 @@ struct Simulation::Impl {
     spec.light_intensity = options.light_intensity;
     spec.overview_width = options.overview_width_px;
     spec.overview_height = options.overview_height_px;
+    const ArmConditions& arm = cond.arm;
+    if (arm.link_length_sigma_m > 0 || arm.hand_eye_translation_sigma_m > 0 || arm.hand_eye_rotation_sigma_rad > 0) {
+      spec.origin_error = [this, &draw](const std::string&, const Eigen::Vector3d& origin, bool hand_eye) {
+        return drawOriginError(draw, origin, hand_eye);
+      };
+    }
     mjcf = detail::buildMjcf(spec, layout);
 
     loadMujoco();
     loadTexture();
+    applyMaterials();
+    // The port is where the true scope tip is at the start (it was placed there), not where the
+    // controller's model puts it. (Without kinematic errors both agree; the model's is kept bit for bit.)
+    if (spec.origin_error || joint_offset.any()) {
+      setArmQpos(q);
+      mj_kinematics(m, d);
+      p_trocar = Eigen::Vector3d(d->xpos[3 * optical_body], d->xpos[3 * optical_body + 1], d->xpos[3 * optical_body + 2]);
+    }
+    p_port_rest = p_trocar;
     for (auto& p : instruments) p.insertion_m = -0.02;  // withdrawn
+    if (steps_per_measurement > 0) measure();
     captureIfDue();
   }
 
@@ -252,6 +328,7 @@ struct Simulation::Impl {
       const int id = mj_name2id(m, mjOBJ_JOINT, joint.c_str());
       if (id < 0) throw SimError("joint '" + joint + "' missing from the MuJoCo world");
       qpos_address.push_back(m->jnt_qposadr[id]);
+      dof_address.push_back(m->jnt_dofadr[id]);
     }
     auto mocap = [this](const char* body) {
       const int id = mj_name2id(m, mjOBJ_BODY, body);
@@ -259,6 +336,7 @@ struct Simulation::Impl {
       return m->body_mocapid[id];
     };
     phantom_mocap = mocap("phantom");
+    organs_mocap = mocap("organs");
     instrument_mocap = {mocap("instrument_0"), mocap("instrument_1")};
     endoscope_camera = mj_name2id(m, mjOBJ_CAMERA, "endoscope");
     overview_camera = mj_name2id(m, mjOBJ_CAMERA, "overview");
@@ -271,14 +349,34 @@ struct Simulation::Impl {
     }
   }
 
+  /// Wet tissue (conditions.image.specular): the tip light's highlights, saturated where the surface
+  /// faces the light. 0 keeps the matte materials of the MJCF.
+  void applyMaterials() {
+    const double s = cond.image.specular;
+    if (s <= 0.0) return;
+    for (const char* name : {"organ", "colon", "wall"}) {
+      const int id = mj_name2id(m, mjOBJ_MATERIAL, name);
+      if (id < 0) throw SimError(std::string("material missing: ") + name);
+      m->mat_specular[id] = static_cast<float>(std::min(1.0, 0.7 * s));
+      m->mat_shininess[id] = static_cast<float>(cond.image.specular_shininess);
+    }
+    const double k = options.light_intensity;
+    for (int c = 0; c < 3; ++c) m->light_specular[3 * scope_light + c] = static_cast<float>(std::min(1.0, 0.9 * s) * k);
+  }
+
   void loadTexture() {
     const int size = options.texture_size_px;
-    if (!options.texture_path.empty()) {
-      cv::Mat image = cv::imread(options.texture_path, cv::IMREAD_COLOR);
-      if (image.empty()) throw SimError("cannot read texture image '" + options.texture_path + "'");
+    const std::string& path = cond.image.texture_path.empty() ? options.texture_path : cond.image.texture_path;
+    if (!path.empty()) {
+      cv::Mat image = cv::imread(path, cv::IMREAD_COLOR);
+      if (image.empty()) throw SimError("cannot read texture image '" + path + "'");
       cv::resize(image, texture, cv::Size(size, size), 0, 0, cv::INTER_AREA);
     } else {
       texture = generateTissueTexture(size, options.texture_seed);
+    }
+    // Real tissue has fewer, softer features than the procedural texture (docs/sim.md, feature density).
+    if (cond.image.texture_blur_px > 0.0) {
+      cv::GaussianBlur(texture, texture, cv::Size(), cond.image.texture_blur_px * size / 1024.0);
     }
     const int id = mj_name2id(m, mjOBJ_TEXTURE, "tissue");
     if (id < 0 || m->tex_width[id] != size || m->tex_height[id] != size) throw SimError("tissue texture slot missing");
@@ -300,17 +398,34 @@ struct Simulation::Impl {
 
   void physicsStep() {
     ++steps;
-    // FRI position mode: the joint controller pulls towards the command with a first-order lag,
-    // at most at the velocity limits (eq.: q̇ = sat((q_cmd − q)/τ)).
-    const double tau = options.joint_time_constant_s;
-    const double alpha = tau > 0.0 ? 1.0 - std::exp(-dt / tau) : 1.0;
-    for (Eigen::Index j = 0; j < q.size(); ++j) {
-      const double max_step = qd_max[j] * dt;
-      const double delta = std::clamp(alpha * (q_target[j] - q[j]), -max_step, max_step);
-      q[j] += delta;
-      qd[j] = delta / dt;
-    }
     const double t = time();
+    // Dead time: a command reaches the joint servo dead_time_s after it was sent.
+    while (!pending.empty() && pending.front().time + cond.arm.dead_time_s <= t + 1e-9) {
+      q_ref = pending.front().q;
+      pending.pop_front();
+    }
+    const double wn = 2.0 * std::numbers::pi * cond.arm.servo_natural_frequency_hz;
+    if (wn > 0.0) {
+      // The LBR's joint servo as a second-order system, speed saturated at the velocity limits
+      // (semi-implicit Euler; ω dt ≤ 0.2 at the defaults).
+      const double zeta = cond.arm.servo_damping_ratio;
+      for (Eigen::Index j = 0; j < q.size(); ++j) {
+        const double acceleration = wn * wn * (q_ref[j] - q[j]) - 2.0 * zeta * wn * qd[j];
+        qd[j] = std::clamp(qd[j] + acceleration * dt, -qd_max[j], qd_max[j]);
+        q[j] += qd[j] * dt;
+      }
+    } else {
+      // FRI position mode, exact world: the joint controller pulls towards the command with a
+      // first-order lag, at most at the velocity limits (q̇ = sat((q_cmd − q)/τ)).
+      const double tau = options.joint_time_constant_s;
+      const double alpha = tau > 0.0 ? 1.0 - std::exp(-dt / tau) : 1.0;
+      for (Eigen::Index j = 0; j < q.size(); ++j) {
+        const double max_step = qd_max[j] * dt;
+        const double delta = std::clamp(alpha * (q_ref[j] - q[j]), -max_step, max_step);
+        q[j] += delta;
+        qd[j] = delta / dt;
+      }
+    }
     if (phantom_moving) {
       const double s = phantom_move_duration > 0 ? smoothstep((t - phantom_move_start) / phantom_move_duration) : 1.0;
       phantom.rotation_rad = phantom_from.rotation_rad + s * (phantom_to.rotation_rad - phantom_from.rotation_rad);
@@ -318,7 +433,119 @@ struct Simulation::Impl {
       if (s >= 1.0) phantom_moving = false;
     }
     for (int k = 0; k < kInstruments; ++k) updateInstrument(k, t);
+    if (steps_per_measurement > 0 && steps % steps_per_measurement == 0) measure();
     captureIfDue();
+  }
+
+  // ---------------------------------------------------------------- sensors (conditions.arm)
+  double breathAt(double t) const {
+    const PatientConditions& p = cond.patient;
+    if (p.port_amplitude_m == 0.0 && p.organ_amplitude_m == 0.0) return 0.0;
+    return std::sin(2.0 * std::numbers::pi * p.breathing_rate_per_min / 60.0 * t + p.breathing_phase_rad);
+  }
+  Eigen::Vector3d portAt(double breath) const {
+    return p_port_rest + cond.patient.port_amplitude_m * breath * Eigen::Vector3d::UnitZ();
+  }
+
+  void setArmQpos(const Eigen::VectorXd& q_arm) {
+    for (std::size_t j = 0; j < qpos_address.size(); ++j) {
+      const auto i = static_cast<Eigen::Index>(j);
+      d->qpos[qpos_address[j]] = q_arm[i] + joint_offset[i];
+    }
+  }
+
+  /// The shaft and the wall at @p s; mj_kinematics must have run on @p s (true kinematics).
+  Wall wallFromKinematics(const WorldState& s) const {
+    Wall w;
+    // The endoscope camera sits at the optical body's origin (cam_xpos needs mj_camlight; xpos does not).
+    w.p_tip = Eigen::Vector3d(d->xpos[3 * optical_body], d->xpos[3 * optical_body + 1], d->xpos[3 * optical_body + 2]);
+    w.p_i = Eigen::Vector3d(d->xpos[3 * shaft_body], d->xpos[3 * shaft_body + 1], d->xpos[3 * shaft_body + 2]);
+    w.axis = (w.p_tip - w.p_i).normalized();
+    w.p_port = portAt(s.breath);
+    w.p_rcm = w.p_i + (w.p_port - w.p_i).dot(w.axis) * w.axis;
+    w.deviation = (w.p_rcm - w.p_port).norm();
+    w.insertion = (w.p_tip - w.p_port).dot(w.axis);
+    const double along = (w.p_port - w.p_i).dot(w.axis);
+    w.contact = along >= 0.0 && w.insertion >= -1e-9;  // the port lies on the shaft, between x_i and the tip
+    // The wall pulls the shaft back towards the port: F = k (p_port − p_rcm), lateral to the shaft.
+    w.force = w.contact ? Eigen::Vector3d(cond.patient.wall_stiffness_n_per_m * (w.p_port - w.p_rcm))
+                        : Eigen::Vector3d::Zero();
+    return w;
+  }
+
+  /// τ_ext = J_cᵀ F: the joint torques of the wall force at the contact point (true kinematics, current d).
+  Eigen::VectorXd externalTorque(const Wall& w) const {
+    Eigen::VectorXd tau = Eigen::VectorXd::Zero(static_cast<Eigen::Index>(dof_address.size()));
+    if (!w.contact || w.force.squaredNorm() == 0.0) return tau;
+    std::vector<mjtNum> jacp(static_cast<std::size_t>(3 * m->nv));
+    mjtNum point[3] = {w.p_rcm.x(), w.p_rcm.y(), w.p_rcm.z()};
+    mj_jac(m, d, jacp.data(), nullptr, point, optical_body);
+    for (std::size_t j = 0; j < dof_address.size(); ++j) {
+      double sum = 0.0;
+      for (int k = 0; k < 3; ++k) sum += jacp[static_cast<std::size_t>(k * m->nv + dof_address[j])] * w.force[k];
+      tau[static_cast<Eigen::Index>(j)] = sum;
+    }
+    return tau;
+  }
+
+  void fault(const std::string& reason) {
+    if (faulted) return;
+    faulted = true;
+    fault_reason = reason;
+    ++violations.faults;
+    pending.clear();
+    q_ref = q;  // the drives brake where they are
+  }
+
+  /// One FRI sample: encoder quantisation and noise, velocity by differences, τ_ext with noise, and the
+  /// CommandGuard's check of the measured step.
+  void measure() {
+    const ArmConditions& a = cond.arm;
+    const double period = static_cast<double>(steps_per_measurement) * dt;
+    Eigen::VectorXd qm = q;
+    for (Eigen::Index j = 0; j < qm.size(); ++j) {
+      if (a.encoder_noise_sigma_rad > 0.0) qm[j] += a.encoder_noise_sigma_rad * gaussian(sensor_rng);
+      if (a.encoder_resolution_rad > 0.0) qm[j] = std::round(qm[j] / a.encoder_resolution_rad) * a.encoder_resolution_rad;
+    }
+    measured.velocity = has_measurement ? Eigen::VectorXd((qm - q_measured_previous) / period)
+                                        : Eigen::VectorXd(Eigen::VectorXd::Zero(qm.size()));
+    if (a.command_guard && has_measurement && !faulted) {
+      for (Eigen::Index j = 0; j < qm.size(); ++j) {
+        if (std::abs(qm[j] - q_measured_previous[j]) > qd_max[j] * period * (1.0 + 1e-6) + 4.0 * a.encoder_resolution_rad) {
+          fault("CommandGuard: measured step of joint " + model.jointNames()[static_cast<std::size_t>(j)] +
+                " beyond its velocity limit × sample time");
+          break;
+        }
+      }
+    }
+    if (a.measure_external_torque) {
+      const WorldState s = currentState();
+      setArmQpos(q);
+      mj_kinematics(m, d);
+      mj_comPos(m, d);
+      Eigen::VectorXd tau = externalTorque(wallFromKinematics(s));
+      for (Eigen::Index j = 0; j < tau.size(); ++j) tau[j] += a.torque_noise_sigma_nm * gaussian(sensor_rng);
+      measured.external_torque = tau;
+    } else {
+      measured.external_torque.resize(0);
+    }
+    q_measured_previous = qm;
+    has_measurement = true;
+    measured.position = qm;
+    measured.time_s = time();
+    ++measured.sequence;
+    measured.valid = !faulted;
+  }
+
+  servo::JointState readJointState() {
+    if (steps_per_measurement > 0) return measured;
+    servo::JointState s;  // the exact world: the state of this instant
+    s.time_s = time();
+    s.position = q;
+    s.velocity = qd;
+    s.sequence = static_cast<std::uint64_t>(steps);
+    s.valid = !faulted;
+    return s;
   }
 
   void updateInstrument(int k, double t) {
@@ -340,29 +567,48 @@ struct Simulation::Impl {
   }
 
   void captureIfDue() {
+    const double exposure = std::min(cond.image.exposure_time_s, 0.9 / options.camera_rate_hz);
     const auto tick = static_cast<std::int64_t>(std::floor(time() * options.camera_rate_hz + 1e-9));
+    if (exposure > 0.0 && !has_exposure_start && tick <= camera_tick &&
+        time() + 1e-9 >= static_cast<double>(camera_tick + 1) / options.camera_rate_hz - exposure) {
+      exposure_start_state = currentState();  // the next frame's exposure opens
+      has_exposure_start = true;
+    }
     if (tick <= camera_tick) return;
     camera_tick = tick;
     capture_state = currentState();
+    capture_exposure_state = exposure_start_state;
+    capture_has_exposure_start = has_exposure_start;
+    has_exposure_start = false;
     capture_time = time();
     capture_step = steps;
     ++capture_sequence;
   }
 
-  WorldState currentState() const { return {q, phantom, instruments}; }
+  WorldState currentState() const { return {q, phantom, instruments, breathAt(time())}; }
 
   // ---------------------------------------------------------------- arm commands
   bool command(const Eigen::VectorXd& q_command) {
     const auto reject = [this] {
       ++violations.rejected;
       q_target = q;  // hold where the arm is
+      setReference(q);
       has_command = true;
       last_command_time = time();
       return false;
     };
+    if (faulted) {
+      ++violations.rejected;  // the connection is down: nothing reaches the arm
+      return false;
+    }
     if (q_command.size() != model.nq() || !q_command.allFinite()) return reject();
     if ((q_command.array() < q_lower.array()).any() || (q_command.array() > q_upper.array()).any()) {
       ++violations.position;
+      if (cond.arm.command_guard) {
+        ++violations.rejected;
+        fault("CommandGuard: joint position command outside the limits");
+        return false;
+      }
       return reject();
     }
     const double t = time();
@@ -370,17 +616,35 @@ struct Simulation::Impl {
     const Eigen::VectorXd& reference = has_command ? q_target : q;
     const double ratio = ((q_command - reference).array().abs() / (period * qd_max.array())).maxCoeff();
     violations.max_velocity_ratio = std::max(violations.max_velocity_ratio, ratio);
-    if (ratio > 1.0 + 1e-9) ++violations.velocity;  // accepted, but the arm saturates at the limit
+    if (ratio > 1.0 + 1e-9) {
+      ++violations.velocity;  // exact world: accepted, but the arm saturates at the limit
+      if (cond.arm.command_guard) {
+        ++violations.rejected;
+        fault("CommandGuard: joint position step beyond velocity limit × period");
+        return false;
+      }
+    }
     q_target = q_command;
+    setReference(q_command);
     has_command = true;
     last_command_time = t;
     return true;
   }
 
+  void setReference(const Eigen::VectorXd& q_new) {
+    if (cond.arm.dead_time_s <= 0.0) {
+      q_ref = q_new;
+      return;
+    }
+    if (pending.size() > 4096) pending.pop_front();  // a runaway caller: keep the newest
+    pending.push_back({time(), q_new});
+  }
+
   // ---------------------------------------------------------------- poses
-  Eigen::Isometry3d phantomTransform(const PhantomPose& p) const {
+  /// The phantom's frame; its origin is the port, displaced by breathing (@p breath, see WorldState).
+  Eigen::Isometry3d phantomTransform(const PhantomPose& p, double breath = 0.0) const {
     Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-    T.translation() = p_trocar;
+    T.translation() = portAt(breath);
     T.linear() = (Eigen::AngleAxisd(p.tilt_rad, Eigen::Vector3d::UnitX()) *
                   Eigen::AngleAxisd(p.rotation_rad, Eigen::Vector3d::UnitZ()) *
                   Eigen::AngleAxisd(layout.heading_rad, Eigen::Vector3d::UnitZ()))
@@ -388,14 +652,15 @@ struct Simulation::Impl {
     return T;
   }
 
-  Eigen::Isometry3d instrumentTipTransform(int k, const InstrumentPose& pose, const PhantomPose& phantom_pose) const {
+  Eigen::Isometry3d instrumentTipTransform(int k, const InstrumentPose& pose, const PhantomPose& phantom_pose,
+                                           double breath = 0.0) const {
     const auto idx = static_cast<std::size_t>(k);
     const Eigen::Vector3d a = layout.instrument_axis_phantom[idx];
     const Eigen::Vector3d h = Eigen::Vector3d::UnitZ().cross(a).normalized();
     // Positive pitch raises the tip (a rotation about h by +θ lowers it).
     const Eigen::Vector3d dir_phantom = Eigen::AngleAxisd(pose.yaw_rad, Eigen::Vector3d::UnitZ()) *
                                         (Eigen::AngleAxisd(-pose.pitch_rad, h) * a);
-    const Eigen::Isometry3d T_wp = phantomTransform(phantom_pose);
+    const Eigen::Isometry3d T_wp = phantomTransform(phantom_pose, breath);
     const Eigen::Vector3d dir = (T_wp.linear() * dir_phantom).normalized();
     const Eigen::Vector3d port = T_wp * layout.port_phantom[idx];
     Eigen::Vector3d x = T_wp.linear().col(2).cross(dir);
@@ -410,7 +675,7 @@ struct Simulation::Impl {
   }
 
   void applyToMujoco(const WorldState& s) {
-    for (std::size_t j = 0; j < qpos_address.size(); ++j) d->qpos[qpos_address[j]] = s.q[static_cast<Eigen::Index>(j)];
+    setArmQpos(s.q);
     auto setMocap = [this](int id, const Eigen::Isometry3d& T) {
       const Eigen::Quaterniond qt(T.linear());
       for (int i = 0; i < 3; ++i) d->mocap_pos[3 * id + i] = T.translation()[i];
@@ -419,10 +684,13 @@ struct Simulation::Impl {
       d->mocap_quat[4 * id + 2] = qt.y();
       d->mocap_quat[4 * id + 3] = qt.z();
     };
-    setMocap(phantom_mocap, phantomTransform(s.phantom));
+    setMocap(phantom_mocap, phantomTransform(s.phantom, s.breath));
+    Eigen::Isometry3d T_organs = phantomTransform(s.phantom);
+    T_organs.translation() += cond.patient.organ_amplitude_m * s.breath * Eigen::Vector3d::UnitZ();
+    setMocap(organs_mocap, T_organs);
     for (int k = 0; k < kInstruments; ++k) {
       setMocap(instrument_mocap[static_cast<std::size_t>(k)],
-               instrumentTipTransform(k, s.instruments[static_cast<std::size_t>(k)], s.phantom));
+               instrumentTipTransform(k, s.instruments[static_cast<std::size_t>(k)], s.phantom, s.breath));
     }
     mj_kinematics(m, d);
     mj_comPos(m, d);
@@ -483,16 +751,89 @@ struct Simulation::Impl {
     return rgb;
   }
 
-  cv::Mat renderEndoscope(const WorldState& state, std::int64_t frame_index) {
+  /// The true optical frame (OpenCV axes) of @p s, and the distance along its axis to the first surface.
+  Eigen::Isometry3d cameraPose(const WorldState& s, double* depth = nullptr) {
+    applyToMujoco(s);
+    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+    const mjtNum* p = d->cam_xpos + 3 * endoscope_camera;
+    const mjtNum* R = d->cam_xmat + 9 * endoscope_camera;
+    T.translation() << p[0], p[1], p[2];
+    Eigen::Matrix3d R_wc;
+    R_wc << R[0], R[1], R[2], R[3], R[4], R[5], R[6], R[7], R[8];
+    T.linear() = R_wc * kMujocoToOptical;
+    if (depth) {
+      mjtByte groups[mjNGROUP] = {0};
+      groups[detail::kGroupCommon] = 1;
+      groups[detail::kGroupEndoscopeOnly] = 1;
+      const Eigen::Vector3d z = T.linear().col(2);
+      mjtNum origin[3] = {p[0], p[1], p[2]}, direction[3] = {z.x(), z.y(), z.z()};
+      int geom = -1;
+      const mjtNum distance = mj_ray(m, d, origin, direction, groups, 1, -1, &geom);
+      *depth = distance > 0 ? distance : 0.1;
+    }
+    return T;
+  }
+
+  /// Image motion of the view centre between the exposure's start and end (raw-frame pixels): the
+  /// surface point on the optical axis at the end, projected at the start.
+  cv::Point2d motionBlur(const WorldState& start, const WorldState& end) {
+    double depth = 0.0;
+    const Eigen::Isometry3d T1 = cameraPose(end, &depth);
+    const Eigen::Isometry3d T0 = cameraPose(start);
+    const Eigen::Vector3d P = T1 * Eigen::Vector3d(0, 0, depth);
+    const Eigen::Vector3d c0 = T0.inverse() * P;
+    if (c0.z() <= 1e-4) return {0, 0};
+    const double fx = camera_model.K(0, 0), fy = camera_model.K(1, 1);
+    return {-fx * c0.x() / c0.z(), -fy * c0.y() / c0.z()};
+  }
+
+  cv::Mat renderEndoscope(const WorldState& state, std::int64_t frame_index, const WorldState* exposure_start = nullptr) {
+    const ImageConditions& ic = cond.image;
+    detail::FrameEffects fx;
+    if (exposure_start && ic.exposure_time_s > 0.0) fx.blur_px = motionBlur(*exposure_start, state);
+    fx.gain = ae_gain;
+    fx.black_level = ic.black_level;
+    fx.haze = ic.haze;
     const cv::Mat raw = renderRaw(state, View::Endoscope);
     cv::Mat out;
-    optics.apply(raw, static_cast<std::uint64_t>(frame_index), out);
+    optics.apply(raw, static_cast<std::uint64_t>(frame_index), out, fx);
+    frame_truth.motion_blur_px = fx.blur_px;
+    frame_truth.exposure_gain = fx.gain;
+    frame_truth.saturated_fraction = saturatedFraction(out);
+    if (ic.ae_rate > 0.0) {
+      // Auto exposure: the next frame's gain moves the mean inside the FOV towards the target.
+      const double range = (255.0 - ic.black_level) / 255.0;
+      const double level = std::max(1.0, (optics.meanInsideFov(out) - ic.black_level) / range);
+      ae_gain = std::clamp(ae_gain * std::pow(ic.ae_target / level, ic.ae_rate), 1.0 / ic.ae_max_gain, ic.ae_max_gain);
+    }
+    if (ic.jpeg_quality > 0) {
+      std::vector<std::uint8_t> buffer;
+      cv::imencode(".jpg", out, buffer, {cv::IMWRITE_JPEG_QUALITY, ic.jpeg_quality});
+      out = cv::imdecode(buffer, cv::IMREAD_COLOR);
+    }
     return out;
+  }
+
+  double saturatedFraction(const cv::Mat& bgr) const {
+    const cv::Point2d c = camera_model.fov_centre_px;
+    const double r2 = camera_model.fov_radius_px * camera_model.fov_radius_px;
+    std::size_t inside = 0, saturated = 0;
+    for (int v = 0; v < bgr.rows; v += 2) {
+      const std::uint8_t* row = bgr.ptr<std::uint8_t>(v);
+      for (int u = 0; u < bgr.cols; u += 2) {
+        if ((u - c.x) * (u - c.x) + (v - c.y) * (v - c.y) > r2) continue;
+        ++inside;
+        if (row[3 * u] >= 250 && row[3 * u + 1] >= 250 && row[3 * u + 2] >= 250) ++saturated;
+      }
+    }
+    return inside ? static_cast<double>(saturated) / static_cast<double>(inside) : 0.0;
   }
 
   bool latestFrame(servo::Frame& frame) {
     if (rendered_frame.sequence != capture_sequence) {
-      rendered_frame.image = renderEndoscope(capture_state, capture_step);
+      rendered_frame.image =
+          renderEndoscope(capture_state, capture_step, capture_has_exposure_start ? &capture_exposure_state : nullptr);
+      frame_truth.sequence = capture_sequence;
       rendered_frame.time_s = capture_time;
       rendered_frame.sequence = capture_sequence;
     }
@@ -502,32 +843,32 @@ struct Simulation::Impl {
 
   // ---------------------------------------------------------------- ground truth
   GroundTruth groundTruth() {
-    applyToMujoco(currentState());
+    const WorldState s = currentState();
     GroundTruth g;
     g.time_s = time();
     g.q = q;
-    Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-    const mjtNum* p = d->cam_xpos + 3 * endoscope_camera;
-    const mjtNum* R = d->cam_xmat + 9 * endoscope_camera;
-    T.translation() << p[0], p[1], p[2];
-    Eigen::Matrix3d R_wc;
-    R_wc << R[0], R[1], R[2], R[3], R[4], R[5], R[6], R[7], R[8];
-    T.linear() = R_wc * kMujocoToOptical;
-    g.T_world_camera = T;
-    const Eigen::Vector3d p_i(d->xpos[3 * shaft_body], d->xpos[3 * shaft_body + 1], d->xpos[3 * shaft_body + 2]);
-    const Eigen::Vector3d p_tip = T.translation();
-    const Eigen::Vector3d axis = (p_tip - p_i).normalized();
-    g.p_trocar_world = p_trocar;
-    g.p_rcm_world = p_i + (p_trocar - p_i).dot(axis) * axis;
-    g.rcm_deviation_m = (g.p_rcm_world - p_trocar).norm();
-    g.insertion_m = (p_tip - p_trocar).dot(axis);
+    g.T_world_camera = cameraPose(s);
+    const Wall w = wallFromKinematics(s);
+    g.p_trocar_world = w.p_port;
+    g.p_rcm_world = w.p_rcm;
+    g.rcm_deviation_m = w.deviation;
+    g.insertion_m = w.insertion;
     g.phantom = phantom;
-    g.T_world_phantom = phantomTransform(phantom);
+    g.T_world_phantom = phantomTransform(phantom, s.breath);
     g.instruments = instruments;
     for (int k = 0; k < kInstruments; ++k) {
       g.T_world_instrument_tip[static_cast<std::size_t>(k)] =
-          instrumentTipTransform(k, instruments[static_cast<std::size_t>(k)], phantom);
+          instrumentTipTransform(k, instruments[static_cast<std::size_t>(k)], phantom, s.breath);
     }
+    g.p_port_rest_world = p_port_rest;
+    g.wall_force_world = w.force;
+    g.wall_force_n = w.force.norm();
+    g.organ_offset_m = cond.patient.organ_amplitude_m * s.breath;
+    g.external_torque = externalTorque(w);
+    g.joint_offset_rad = joint_offset;
+    g.hand_eye_error = hand_eye_error;
+    g.arm_fault = faulted;
+    g.arm_fault_reason = fault_reason;
     return g;
   }
 
@@ -634,6 +975,31 @@ InstrumentPose Simulation::instrumentPose(int instrument) const {
 GroundTruth Simulation::groundTruth() const { return impl_->groundTruth(); }
 LimitViolations Simulation::limitViolations() const { return impl_->violations; }
 void Simulation::resetLimitViolations() { impl_->violations = {}; }
+FrameTruth Simulation::frameTruth() const { return impl_->frame_truth; }
+void Simulation::placeArm(const Eigen::VectorXd& q) {
+  Impl& s = *impl_;
+  if (q.size() != s.model.nq() || !q.allFinite() || (q.array() < s.q_lower.array()).any() ||
+      (q.array() > s.q_upper.array()).any()) {
+    throw std::invalid_argument("placeArm: wrong size, non-finite or outside the joint limits");
+  }
+  s.q = q;
+  s.qd.setZero();
+  s.q_target = q;
+  s.q_ref = q;
+  s.pending.clear();
+  s.has_command = false;
+  s.has_measurement = false;
+  if (s.steps_per_measurement > 0) s.measure();
+}
+void Simulation::clearArmFault() {
+  Impl& s = *impl_;
+  s.faulted = false;
+  s.fault_reason.clear();
+  s.q_target = s.q;
+  s.q_ref = s.q;
+  s.has_command = false;
+  if (s.steps_per_measurement > 0) s.measured.valid = true;
+}
 const cv::Mat& Simulation::tissueTexture() const { return impl_->texture; }
 const std::string& Simulation::mjcf() const { return impl_->mjcf; }
 

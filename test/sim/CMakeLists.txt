@@ -3,3 +3,5 @@ pivot_add_test(NAME test_sim_world SOURCES test_sim_world.cpp LIBS pivot::sim pi
 # Rendering and optics (headless GL), checked with the vision layer's circle detector and homography:
 # integration only.
 pivot_add_test(NAME test_sim_render SOURCES test_sim_render.cpp LIBS pivot::sim LABELS integration)
+# The conditions (errors of real hardware and patients) without rendering: unit.
+pivot_add_test(NAME test_sim_conditions SOURCES test_sim_conditions.cpp LIBS pivot::sim pivot::robot)

@@ -1,5 +1,6 @@
-// The simulated world without rendering: camera pose against the robot layer's FK, the FRI-like arm,
-// limit violations, phantom repositioning about the trocar, scripted instruments, the texture seed.
+// The simulated world without rendering, in the exact world (ideal conditions): camera pose against the
+// robot layer's FK, the FRI-like arm, limit violations, phantom repositioning about the trocar, scripted
+// instruments, the texture seed. The conditions' effects: test_sim_conditions.cpp.
 #include <pivot/robot/endoscope.hpp>
 #include <pivot/robot/kinematics.hpp>
 #include <pivot/sim/simulation.hpp>
@@ -17,6 +18,7 @@ constexpr double kDeg = M_PI / 180.0;
 Options fastOptions() {
   Options o;
   o.texture_size_px = 128;  // the texture is irrelevant here; keep construction quick
+  o.conditions = loadConditions("ideal");
   return o;
 }
 

@@ -17,6 +17,7 @@
 /// concurrently.
 
 #include <pivot/servo/ports.hpp>
+#include <pivot/sim/conditions.hpp>
 #include <pivot/vision/camera_model.hpp>
 
 #include <Eigen/Core>
@@ -91,6 +92,10 @@ struct Options {
   // Overview camera (for the GUI).
   int overview_width_px = 640;
   int overview_height_px = 480;
+
+  /// The errors of real hardware and of the patient (conditions.hpp): realistic by default;
+  /// loadConditions("ideal") gives the exact world the options above describe alone.
+  Conditions conditions;
 };
 
 /// Phantom repositioning (paper §clin_protocol_re): the phantom (box, body wall, organs) turns about
@@ -128,6 +133,25 @@ struct GroundTruth {
   PhantomPose phantom;
   std::array<Eigen::Isometry3d, 2> T_world_instrument_tip;
   std::array<InstrumentPose, 2> instruments;
+  // Conditions (all zero in the ideal world).
+  Eigen::Vector3d p_port_rest_world;       ///< the port without breathing (the trocar at rest)
+  Eigen::Vector3d wall_force_world = Eigen::Vector3d::Zero();  ///< force of the wall on the shaft (N)
+  double wall_force_n = 0.0;               ///< its magnitude = wall stiffness × rcm_deviation_m
+  double organ_offset_m = 0.0;             ///< organ surface displacement by breathing (along world z)
+  Eigen::VectorXd external_torque;         ///< true τ_ext = Jᵀ F of the wall force (N·m), without noise
+  Eigen::VectorXd joint_offset_rad;        ///< drawn joint zero offsets: true angle = q + offset
+  /// The drawn mount error of the scope on the flange (composed with the URDF's mount origin).
+  Eigen::Isometry3d hand_eye_error = Eigen::Isometry3d::Identity();
+  bool arm_fault = false;                  ///< the simulated CommandGuard dropped the connection
+  std::string arm_fault_reason;
+};
+
+/// What the last rendered endoscope frame went through (evaluation and tests).
+struct FrameTruth {
+  std::uint64_t sequence = 0;
+  cv::Point2d motion_blur_px{0, 0};  ///< image motion of the view centre over the exposure
+  double exposure_gain = 1.0;        ///< auto-exposure gain applied
+  double saturated_fraction = 0.0;   ///< fraction of the field of view at 255 in every channel (highlights)
 };
 
 /// Commanded steps that a real arm would refuse or fault on.
@@ -136,6 +160,7 @@ struct LimitViolations {
   int velocity = 0;                  ///< commands whose step implies a speed above the limit (saturated)
   int rejected = 0;                  ///< commands refused for any reason (size, non-finite, position)
   double max_velocity_ratio = 0.0;   ///< max over commands and joints of |q̇ implied| / q̇_max
+  int faults = 0;                    ///< CommandGuard faults (conditions.arm.command_guard)
 };
 
 class Simulation {
@@ -189,6 +214,15 @@ class Simulation {
   GroundTruth groundTruth() const;
   LimitViolations limitViolations() const;
   void resetLimitViolations();
+  /// Set-up only (tools, scenario preparation), never a controller's path: puts the arm at rest at
+  /// @p q at once, as if it had been driven there, without a command (so no CommandGuard check).
+  /// @throws std::invalid_argument for a wrong size, non-finite values or positions outside the limits.
+  void placeArm(const Eigen::VectorXd& q);
+  /// The last rendered endoscope frame's effects.
+  FrameTruth frameTruth() const;
+  /// Reconnects after a CommandGuard fault (as restarting the FRI application would): the arm holds
+  /// where it stopped and accepts commands again.
+  void clearArmFault();
   /// The tissue texture in use (BGR), e.g. to inspect it.
   const cv::Mat& tissueTexture() const;
   /// The generated MJCF text (for debugging).

@@ -1,0 +1,251 @@
+#include <pivot/robot/endoscope.hpp>
+#include <pivot/sim/conditions.hpp>
+
+#include <yaml-cpp/yaml.h>
+
+#include <algorithm>
+#include <cmath>
+#include <filesystem>
+#include <fstream>
+#include <limits>
+#include <sstream>
+#include <variant>
+
+namespace pivot::sim {
+namespace {
+
+/// One field: where it lives, its valid range.
+struct Field {
+  std::string section;  // "" for top level
+  std::string key;
+  std::variant<double*, int*, bool*, std::string*, std::uint64_t*> value;
+  double lower = 0.0;
+  double upper = std::numeric_limits<double>::infinity();
+};
+
+/// The one table of fields: loading, overriding and printing all go through it.
+std::vector<Field> fields(Conditions& c) {
+  const double inf = std::numeric_limits<double>::infinity();
+  auto& a = c.arm;
+  auto& p = c.patient;
+  auto& i = c.image;
+  return {
+      {"", "name", &c.name},
+      {"", "seed", &c.seed},
+      {"arm", "joint_offset_sigma_rad", &a.joint_offset_sigma_rad, 0, 0.1},
+      {"arm", "link_length_sigma_m", &a.link_length_sigma_m, 0, 0.01},
+      {"arm", "hand_eye_translation_sigma_m", &a.hand_eye_translation_sigma_m, 0, 0.02},
+      {"arm", "hand_eye_rotation_sigma_rad", &a.hand_eye_rotation_sigma_rad, 0, 0.1},
+      {"arm", "dead_time_s", &a.dead_time_s, 0, 0.5},
+      {"arm", "servo_natural_frequency_hz", &a.servo_natural_frequency_hz, 0, 200},
+      {"arm", "servo_damping_ratio", &a.servo_damping_ratio, 0.05, 10},
+      {"arm", "measurement_period_s", &a.measurement_period_s, 0, 0.1},
+      {"arm", "encoder_resolution_rad", &a.encoder_resolution_rad, 0, 0.01},
+      {"arm", "encoder_noise_sigma_rad", &a.encoder_noise_sigma_rad, 0, 0.01},
+      {"arm", "measure_external_torque", &a.measure_external_torque},
+      {"arm", "torque_noise_sigma_nm", &a.torque_noise_sigma_nm, 0, 10},
+      {"arm", "command_guard", &a.command_guard},
+      {"patient", "breathing_rate_per_min", &p.breathing_rate_per_min, 0, 60},
+      {"patient", "port_amplitude_m", &p.port_amplitude_m, 0, 0.02},
+      {"patient", "organ_amplitude_m", &p.organ_amplitude_m, 0, 0.02},
+      {"patient", "breathing_phase_rad", &p.breathing_phase_rad, -inf, inf},
+      {"patient", "wall_stiffness_n_per_m", &p.wall_stiffness_n_per_m, 0, 1e5},
+      {"image", "specular", &i.specular, 0, 10},
+      {"image", "specular_shininess", &i.specular_shininess, 0, 1},
+      {"image", "exposure_time_s", &i.exposure_time_s, 0, 0.1},
+      {"image", "black_level", &i.black_level, 0, 100},
+      {"image", "ae_target", &i.ae_target, 1, 250},
+      {"image", "ae_rate", &i.ae_rate, 0, 1},
+      {"image", "ae_max_gain", &i.ae_max_gain, 1, 20},
+      {"image", "fov_radius_scale", &i.fov_radius_scale, 0.5, 2},
+      {"image", "fov_centre_shift_x", &i.fov_centre_shift_x, -0.3, 0.3},
+      {"image", "jpeg_quality", &i.jpeg_quality, 0, 100},
+      {"image", "texture_blur_px", &i.texture_blur_px, 0, 20},
+      {"image", "texture_path", &i.texture_path},
+      {"image", "haze", &i.haze, 0, 0.9},
+  };
+}
+
+std::string fullName(const Field& f) { return f.section.empty() ? f.key : f.section + "." + f.key; }
+
+Field* find(std::vector<Field>& table, const std::string& section, const std::string& key) {
+  for (auto& f : table)
+    if (f.section == section && f.key == key) return &f;
+  return nullptr;
+}
+
+double parseNumber(const std::string& name, const std::string& text) {
+  std::size_t used = 0;
+  double v = 0.0;
+  try {
+    v = std::stod(text, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  while (used < text.size() && std::isspace(static_cast<unsigned char>(text[used]))) ++used;
+  if (text.empty() || used != text.size() || !std::isfinite(v)) {
+    throw ConditionsError("conditions: " + name + " = '" + text + "' is not a number");
+  }
+  return v;
+}
+
+/// Parses @p text into the field, checking its range.
+void assign(const Field& f, const std::string& text) {
+  const std::string name = fullName(f);
+  auto ranged = [&](double v) {
+    if (v < f.lower || v > f.upper) {
+      std::ostringstream msg;
+      msg << "conditions: " << name << " = " << text << " is outside [" << f.lower << ", " << f.upper << "]";
+      throw ConditionsError(msg.str());
+    }
+    return v;
+  };
+  std::visit(
+      [&](auto* target) {
+        using T = std::remove_pointer_t<decltype(target)>;
+        if constexpr (std::is_same_v<T, double>) {
+          *target = ranged(parseNumber(name, text));
+        } else if constexpr (std::is_same_v<T, int>) {
+          const double v = ranged(parseNumber(name, text));
+          if (v != std::floor(v)) throw ConditionsError("conditions: " + name + " must be an integer");
+          *target = static_cast<int>(v);
+        } else if constexpr (std::is_same_v<T, std::uint64_t>) {
+          const double v = parseNumber(name, text);
+          if (v < 0 || v != std::floor(v) || v > 9.0e15) {
+            throw ConditionsError("conditions: " + name + " must be a non-negative integer");
+          }
+          *target = static_cast<std::uint64_t>(v);
+        } else if constexpr (std::is_same_v<T, bool>) {
+          if (text == "true" || text == "1" || text == "on") {
+            *target = true;
+          } else if (text == "false" || text == "0" || text == "off") {
+            *target = false;
+          } else {
+            throw ConditionsError("conditions: " + name + " = '" + text + "' is not true/false");
+          }
+        } else {
+          *target = text;
+        }
+      },
+      f.value);
+}
+
+std::string valueText(const Field& f) {
+  return std::visit(
+      [](auto* v) -> std::string {
+        using T = std::remove_pointer_t<decltype(v)>;
+        if constexpr (std::is_same_v<T, bool>) {
+          return *v ? "true" : "false";
+        } else if constexpr (std::is_same_v<T, std::string>) {
+          return "\"" + *v + "\"";
+        } else if constexpr (std::is_same_v<T, double>) {
+          std::ostringstream s;
+          s.precision(9);
+          s << *v;
+          return s.str();
+        } else {
+          return std::to_string(*v);
+        }
+      },
+      f.value);
+}
+
+std::string conditionsDirectory() { return robot::modelsDirectory() + "/conditions"; }
+
+}  // namespace
+
+void applyConditionsYaml(Conditions& conditions, const std::string& yaml_text) {
+  YAML::Node root;
+  try {
+    root = YAML::Load(yaml_text);
+  } catch (const YAML::Exception& e) {
+    throw ConditionsError(std::string("conditions: not valid YAML: ") + e.what());
+  }
+  if (root.IsNull()) return;
+  if (!root.IsMap()) throw ConditionsError("conditions: the YAML must be a map (sections arm, patient, image)");
+  Conditions result = conditions;  // all or nothing
+  std::vector<Field> table = fields(result);
+  auto scalar = [](const YAML::Node& node, const std::string& name) {
+    if (!node.IsScalar()) throw ConditionsError("conditions: " + name + " must be a single value");
+    return node.Scalar();
+  };
+  for (const auto& entry : root) {
+    const std::string key = entry.first.as<std::string>();
+    if (entry.second.IsMap()) {
+      for (const auto& sub : entry.second) {
+        const std::string field = sub.first.as<std::string>();
+        const Field* f = find(table, key, field);
+        if (!f) throw ConditionsError("conditions: unknown field '" + key + "." + field + "'");
+        assign(*f, scalar(sub.second, key + "." + field));
+      }
+    } else {
+      const Field* f = find(table, "", key);
+      if (!f) throw ConditionsError("conditions: unknown field or section '" + key + "'");
+      assign(*f, scalar(entry.second, key));
+    }
+  }
+  conditions = std::move(result);
+}
+
+void applyConditionOverride(Conditions& conditions, const std::string& assignment) {
+  const auto eq = assignment.find('=');
+  if (eq == std::string::npos) throw ConditionsError("conditions: override '" + assignment + "' is not field=value");
+  const std::string name = assignment.substr(0, eq), value = assignment.substr(eq + 1);
+  const auto dot = name.find('.');
+  const std::string section = dot == std::string::npos ? "" : name.substr(0, dot);
+  const std::string key = dot == std::string::npos ? name : name.substr(dot + 1);
+  Conditions result = conditions;
+  std::vector<Field> table = fields(result);
+  const Field* f = find(table, section, key);
+  if (!f) throw ConditionsError("conditions: unknown field '" + name + "'");
+  assign(*f, value);
+  conditions = std::move(result);
+}
+
+Conditions loadConditions(const std::string& name_or_path) {
+  const bool is_path = name_or_path.find('/') != std::string::npos ||
+                       (name_or_path.size() > 5 && name_or_path.substr(name_or_path.size() - 5) == ".yaml");
+  const std::string path = is_path ? name_or_path : conditionsDirectory() + "/" + name_or_path + ".yaml";
+  std::ifstream in(path);
+  if (!in) {
+    std::string known;
+    for (const auto& n : conditionNames()) known += (known.empty() ? "" : ", ") + n;
+    throw ConditionsError("conditions '" + name_or_path + "': cannot read " + path + (is_path ? "" : " (known: " + known + ")"));
+  }
+  std::stringstream text;
+  text << in.rdbuf();
+  Conditions c;
+  c.name = is_path ? std::filesystem::path(path).stem().string() : name_or_path;
+  try {
+    applyConditionsYaml(c, text.str());
+  } catch (const ConditionsError& e) {
+    throw ConditionsError(path + ": " + e.what());
+  }
+  return c;
+}
+
+std::string toYaml(const Conditions& conditions) {
+  Conditions copy = conditions;
+  std::ostringstream out;
+  std::string section;
+  for (const auto& f : fields(copy)) {
+    if (f.section != section) {
+      section = f.section;
+      out << section << ":\n";
+    }
+    out << (section.empty() ? "" : "  ") << f.key << ": " << valueText(f) << "\n";
+  }
+  return out.str();
+}
+
+std::vector<std::string> conditionNames() {
+  std::vector<std::string> names;
+  std::error_code ec;
+  for (const auto& entry : std::filesystem::directory_iterator(conditionsDirectory(), ec)) {
+    if (entry.path().extension() == ".yaml") names.push_back(entry.path().stem().string());
+  }
+  std::sort(names.begin(), names.end());
+  return names;
+}
+
+}  // namespace pivot::sim
