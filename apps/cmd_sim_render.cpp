@@ -93,6 +93,11 @@ int runSimRender(const SimRenderOptions& o) {
   std::printf("%s: %dx%d %s frame (GL: %s)\ncamera [m]: (%.6f, %.6f, %.6f)  insertion %.4f m  RCM deviation %.3f mm\n",
               o.out.c_str(), image.cols, image.rows, o.camera.c_str(), simulation.glBackend().c_str(), p.x(), p.y(), p.z(),
               truth.insertion_m, truth.rcm_deviation_m * 1e3);
+  if (o.camera == "endoscope") {
+    std::printf("conditions %s: highlights %.2f %% of the field of view, wall force %.3f N\n",
+                simulation.options().conditions.name.c_str(), 100.0 * simulation.frameTruth().saturated_fraction,
+                truth.wall_force_n);
+  }
   return 0;
 }
 

@@ -16,7 +16,7 @@ patient:
   organ_amplitude_m: 0.004
   wall_stiffness_n_per_m: 1000
 image:
-  specular: 1.6
+  specular: 12
   exposure_time_s: 0.033
   black_level: 20
   jpeg_quality: 60

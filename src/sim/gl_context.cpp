@@ -86,8 +86,9 @@ class EglContext final : public GlContext {
   ~EglContext() override {
     makeCurrent_(display_, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT);
     destroyContext_(display_, context_);
-    terminate_(display_);
-    // The library stays loaded: MuJoCo keeps GL function pointers resolved through it.
+    // No eglTerminate: the display is one per process, shared by every Simulation's context; terminating
+    // it here would invalidate the others. The library stays loaded: MuJoCo keeps GL function pointers
+    // resolved through it.
   }
   void makeCurrent() override {
     if (!makeCurrent_(display_, EGL_NO_SURFACE, EGL_NO_SURFACE, context_)) {

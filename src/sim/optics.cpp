@@ -153,7 +153,14 @@ void Optics::apply(const cv::Mat& rgb_bottom_up, std::uint64_t frame_index, cv::
   }
   out.create(size, CV_8UC3);
   if (effects.active()) {
-    applyWithEffects(warped, frame_index, out, effects);
+    cv::Mat highlight;
+    if (!effects.highlight_bottom_up.empty()) {
+      cv::remap(effects.highlight_bottom_up, highlight, map1_, map2_, cv::INTER_LINEAR, cv::BORDER_CONSTANT, 0);
+      if (std::hypot(effects.blur_px.x, effects.blur_px.y) >= 0.5) {
+        cv::filter2D(highlight, highlight, -1, motionKernel(effects.blur_px), cv::Point(-1, -1), 0, cv::BORDER_REPLICATE);
+      }
+    }
+    applyWithEffects(warped, highlight, frame_index, out, effects);
     return;
   }
   const std::size_t offset =
@@ -177,8 +184,8 @@ void Optics::apply(const cv::Mat& rgb_bottom_up, std::uint64_t frame_index, cv::
   }
 }
 
-void Optics::applyWithEffects(const cv::Mat& warped, std::uint64_t frame_index, cv::Mat& out,
-                              const FrameEffects& fx) const {
+void Optics::applyWithEffects(const cv::Mat& warped, const cv::Mat& highlight, std::uint64_t frame_index,
+                              cv::Mat& out, const FrameEffects& fx) const {
   const cv::Size size = config_.camera.image_size;
   const std::size_t offset =
       config_.noise_sigma > 0.0 ? splitmix64(config_.noise_seed ^ splitmix64(frame_index)) % noise_period_ : 0;
@@ -196,11 +203,13 @@ void Optics::applyWithEffects(const cv::Mat& warped, std::uint64_t frame_index, 
     std::uint8_t* dst = out.ptr<std::uint8_t>(v);
     const std::uint16_t* g = gain_.data() + static_cast<std::size_t>(v) * static_cast<std::size_t>(size.width);
     const std::int16_t* n = noise + static_cast<std::size_t>(v) * static_cast<std::size_t>(size.width) * 3;
+    const float* h = highlight.empty() ? nullptr : highlight.ptr<float>(v);
     for (int u = 0; u < size.width; ++u) {
       const float pixel_gain = static_cast<float>(g[u]) * gain;
       const float stop = static_cast<float>(g[u]) / 256.0f;
+      const float specular = h && g[u] > 0 ? h[u] * static_cast<float>(fx.gain) : 0.0f;
       for (int c = 0; c < 3; ++c) {
-        float value = static_cast<float>(src[3 * u + 2 - c]) * pixel_gain;
+        float value = static_cast<float>(src[3 * u + 2 - c]) * pixel_gain + specular;
         value = (1.0f - haze) * value + haze * veil * stop;
         if (noisy) value += static_cast<float>(n[3 * u + c]);
         value = black + std::clamp(value, 0.0f, 255.0f) * range;

@@ -29,7 +29,10 @@ struct FrameEffects {
   double gain = 1.0;              ///< auto-exposure gain
   double black_level = 0.0;       ///< grey level of black
   double haze = 0.0;              ///< fraction blended towards a grey veil inside the field of view
-  bool active() const { return blur_px != cv::Point2d(0, 0) || gain != 1.0 || black_level != 0.0 || haze != 0.0; }
+  cv::Mat highlight_bottom_up;    ///< specular light added at the sensor (grey levels, CV_32F, render size)
+  bool active() const {
+    return blur_px != cv::Point2d(0, 0) || gain != 1.0 || black_level != 0.0 || haze != 0.0 || !highlight_bottom_up.empty();
+  }
 };
 
 class Optics {
@@ -49,7 +52,8 @@ class Optics {
   static cv::Mat toBgrTopDown(const cv::Mat& rgb_bottom_up);
 
  private:
-  void applyWithEffects(const cv::Mat& warped, std::uint64_t frame_index, cv::Mat& out, const FrameEffects& fx) const;
+  void applyWithEffects(const cv::Mat& warped, const cv::Mat& highlight, std::uint64_t frame_index, cv::Mat& out,
+                        const FrameEffects& fx) const;
   OpticsConfig config_;
   cv::Size render_size_;
   double render_fovy_deg_ = 0.0;

@@ -283,7 +283,6 @@ struct Simulation::Impl {
 
     loadMujoco();
     loadTexture();
-    applyMaterials();
     // The port is where the true scope tip is at the start (it was placed there), not where the
     // controller's model puts it. (Without kinematic errors both agree; the model's is kept bit for bit.)
     if (spec.origin_error || joint_offset.any()) {
@@ -299,10 +298,14 @@ struct Simulation::Impl {
 
   ~Impl() {
     if (gl_ready) {
-      gl->makeCurrent();
-      mjr_freeContext(&render_context);
+      try {
+        gl->makeCurrent();
+        mjr_freeContext(&render_context);
+        gl->release();
+      } catch (const SimError&) {
+        // The GL context is gone already: nothing of it to free.
+      }
       mjv_freeScene(&scene);
-      gl->release();
     }
     if (d) mj_deleteData(d);
     if (m) mj_deleteModel(m);
@@ -347,21 +350,6 @@ struct Simulation::Impl {
     if (endoscope_camera < 0 || overview_camera < 0 || scope_light < 0 || shaft_body < 0 || optical_body < 0) {
       throw SimError("the generated world lacks its camera, light or scope bodies");
     }
-  }
-
-  /// Wet tissue (conditions.image.specular): the tip light's highlights, saturated where the surface
-  /// faces the light. 0 keeps the matte materials of the MJCF.
-  void applyMaterials() {
-    const double s = cond.image.specular;
-    if (s <= 0.0) return;
-    for (const char* name : {"organ", "colon", "wall"}) {
-      const int id = mj_name2id(m, mjOBJ_MATERIAL, name);
-      if (id < 0) throw SimError(std::string("material missing: ") + name);
-      m->mat_specular[id] = static_cast<float>(std::min(1.0, 0.7 * s));
-      m->mat_shininess[id] = static_cast<float>(cond.image.specular_shininess);
-    }
-    const double k = options.light_intensity;
-    for (int c = 0; c < 3; ++c) m->light_specular[3 * scope_light + c] = static_cast<float>(std::min(1.0, 0.9 * s) * k);
   }
 
   void loadTexture() {
@@ -718,7 +706,7 @@ struct Simulation::Impl {
   enum class View { Endoscope, Overview };
 
   /// Renders @p state from @p view; returns RGB rows bottom-up.
-  cv::Mat renderRaw(const WorldState& state, View view) {
+  cv::Mat renderRaw(const WorldState& state, View view, cv::Mat* depth_bottom_up = nullptr) {
     std::lock_guard<std::mutex> lock(render_mutex);
     if (!gl_ready) {
       ensureGl();
@@ -747,7 +735,8 @@ struct Simulation::Impl {
     const mjrRect viewport{0, 0, size.width, size.height};
     mjr_render(viewport, &scene, &render_context);
     cv::Mat rgb(size, CV_8UC3);
-    mjr_readPixels(rgb.data, nullptr, viewport, &render_context);
+    if (depth_bottom_up) depth_bottom_up->create(size, CV_32F);
+    mjr_readPixels(rgb.data, depth_bottom_up ? depth_bottom_up->ptr<float>() : nullptr, viewport, &render_context);
     return rgb;
   }
 
@@ -765,11 +754,14 @@ struct Simulation::Impl {
       mjtByte groups[mjNGROUP] = {0};
       groups[detail::kGroupCommon] = 1;
       groups[detail::kGroupEndoscopeOnly] = 1;
+      // From 1 cm ahead: the scope's own cannula is not what the camera looks at.
+      constexpr double kSkip = 0.01;
       const Eigen::Vector3d z = T.linear().col(2);
-      mjtNum origin[3] = {p[0], p[1], p[2]}, direction[3] = {z.x(), z.y(), z.z()};
+      mjtNum origin[3] = {p[0] + kSkip * z.x(), p[1] + kSkip * z.y(), p[2] + kSkip * z.z()};
+      mjtNum direction[3] = {z.x(), z.y(), z.z()};
       int geom = -1;
       const mjtNum distance = mj_ray(m, d, origin, direction, groups, 1, -1, &geom);
-      *depth = distance > 0 ? distance : 0.1;
+      *depth = kSkip + (distance > 0 ? distance : 0.1);
     }
     return T;
   }
@@ -794,7 +786,9 @@ struct Simulation::Impl {
     fx.gain = ae_gain;
     fx.black_level = ic.black_level;
     fx.haze = ic.haze;
-    const cv::Mat raw = renderRaw(state, View::Endoscope);
+    cv::Mat depth;
+    cv::Mat raw = renderRaw(state, View::Endoscope, ic.specular > 0.0 ? &depth : nullptr);
+    if (ic.specular > 0.0) fx.highlight_bottom_up = highlights(raw, depth);
     cv::Mat out;
     optics.apply(raw, static_cast<std::uint64_t>(frame_index), out, fx);
     frame_truth.motion_blur_px = fx.blur_px;
@@ -802,9 +796,9 @@ struct Simulation::Impl {
     frame_truth.saturated_fraction = saturatedFraction(out);
     if (ic.ae_rate > 0.0) {
       // Auto exposure: the next frame's gain moves the mean inside the FOV towards the target.
-      const double range = (255.0 - ic.black_level) / 255.0;
-      const double level = std::max(1.0, (optics.meanInsideFov(out) - ic.black_level) / range);
-      ae_gain = std::clamp(ae_gain * std::pow(ic.ae_target / level, ic.ae_rate), 1.0 / ic.ae_max_gain, ic.ae_max_gain);
+      const double level = std::max(1.0, optics.meanInsideFov(out) - ic.black_level);
+      ae_gain = std::clamp(ae_gain * std::pow(std::max(1.0, ic.ae_target - ic.black_level) / level, ic.ae_rate),
+                           1.0 / ic.ae_max_gain, ic.ae_max_gain);
     }
     if (ic.jpeg_quality > 0) {
       std::vector<std::uint8_t> buffer;
@@ -812,6 +806,76 @@ struct Simulation::Impl {
       out = cv::imdecode(buffer, cv::IMREAD_COLOR);
     }
     return out;
+  }
+
+  /// Wet tissue's highlights of the tip light (conditions.image.specular): the light sits at the camera, so
+  /// a surface reflects it into the lens where its normal points back along the viewing ray. Normals from
+  /// the rendered depth (smoothed over the mesh facets); a Phong lobe cosᵉ with the tip light's fall-off
+  /// adds white light at the sensor (after the optics' vignetting), which saturates on the brightest
+  /// spots. The spots move with the camera. Returns grey levels per pixel of the render (rows bottom-up).
+  cv::Mat highlights(const cv::Mat& rgb_bottom_up, const cv::Mat& depth_buffer) const {
+    const ImageConditions& ic = cond.image;
+    const double extent = m->stat.extent;
+    const float zn = static_cast<float>(m->vis.map.znear * extent), zf = static_cast<float>(m->vis.map.zfar * extent);
+    // At a quarter of the render's resolution: normals of the smooth surface, not of the mesh facets.
+    constexpr int kReduce = 4;
+    cv::Mat small;
+    cv::resize(depth_buffer, small, depth_buffer.size() / kReduce, 0, 0, cv::INTER_AREA);
+    cv::Mat z(small.size(), CV_32F);
+    for (int r = 0; r < z.rows; ++r) {
+      const float* d_row = small.ptr<float>(r);
+      float* z_row = z.ptr<float>(r);
+      for (int c = 0; c < z.cols; ++c) z_row[c] = zn * zf / (zf - d_row[c] * (zf - zn));
+    }
+    cv::GaussianBlur(z, z, cv::Size(), 1.5);
+    // Wet mucosa is not smooth: its relief follows the tissue's pattern. The rendered shading's gradient
+    // tilts the normals (by up to ~kRelief rad per full-scale step), giving the many small highlights
+    // of real tissue, attached to it.
+    constexpr float kRelief = 3.0f;
+    cv::Mat grey, gx, gy;
+    cv::cvtColor(rgb_bottom_up, grey, cv::COLOR_RGB2GRAY);
+    cv::resize(grey, grey, small.size(), 0, 0, cv::INTER_AREA);
+    cv::Sobel(grey, gx, CV_32F, 1, 0, 3, kRelief / (8.0 * 255.0));
+    cv::Sobel(grey, gy, CV_32F, 0, 1, 3, kRelief / (8.0 * 255.0));
+    const float f = static_cast<float>(optics.renderFocalPx()) / kReduce;
+    const float centre = 0.5f * static_cast<float>(z.cols) - 0.5f;
+    const float exponent = static_cast<float>(ic.specular_exponent);
+    const float strength = static_cast<float>(255.0 * ic.specular * options.light_intensity);
+    const float z_ref = 0.05f;  // m: the fall-off is normalised at 5 cm
+    cv::Mat lobe(z.size(), CV_32F, cv::Scalar(0));
+    for (int r = 1; r + 1 < z.rows; ++r) {
+      const float* above = z.ptr<float>(r + 1);
+      const float* row = z.ptr<float>(r);
+      const float* below = z.ptr<float>(r - 1);
+      float* out = lobe.ptr<float>(r);
+      const float* rx = gx.ptr<float>(r);
+      const float* ry = gy.ptr<float>(r);
+      const float y = (static_cast<float>(r) - centre) / f;  // rows bottom-up: a y-up camera frame
+      for (int c = 1; c + 1 < z.cols; ++c) {
+        const float depth = row[c];
+        if (!(depth < 0.5f * zf)) continue;
+        const float x = (static_cast<float>(c) - centre) / f;
+        const float zu = 0.5f * (row[c + 1] - row[c - 1]), zv = 0.5f * (above[c] - below[c]);
+        // P = z (x, y, 1); P_u = z_u (x, y, 1) + z (1/f, 0, 0); P_v = z_v (x, y, 1) + z (0, 1/f, 0).
+        const float ux = zu * x + depth / f, uy = zu * y, uz = zu;
+        const float vx = zv * x, vy = zv * y + depth / f, vz = zv;
+        float nx = uy * vz - uz * vy, ny = uz * vx - ux * vz, nz = ux * vy - uy * vx;
+        float n_norm = std::sqrt(nx * nx + ny * ny + nz * nz);
+        if (n_norm <= 0.0f) continue;
+        if (nz > 0.0f) n_norm = -n_norm;  // towards the camera
+        nx = nx / n_norm + rx[c];
+        ny = ny / n_norm + ry[c];
+        nz = nz / n_norm;
+        n_norm = std::sqrt(nx * nx + ny * ny + nz * nz);
+        const float p2 = x * x + y * y + 1.0f;
+        const float cosine = std::abs(nx * x + ny * y + nz) / (n_norm * std::sqrt(p2));
+        const float falloff = std::min(1.0f, (z_ref * z_ref) / (depth * depth * p2));
+        out[c] = strength * std::pow(cosine, exponent) * falloff;
+      }
+    }
+    cv::Mat full;
+    cv::resize(lobe, full, depth_buffer.size(), 0, 0, cv::INTER_LINEAR);
+    return full;
   }
 
   double saturatedFraction(const cv::Mat& bgr) const {

@@ -5,3 +5,5 @@ pivot_add_test(NAME test_sim_world SOURCES test_sim_world.cpp LIBS pivot::sim pi
 pivot_add_test(NAME test_sim_render SOURCES test_sim_render.cpp LIBS pivot::sim LABELS integration)
 # The conditions (errors of real hardware and patients) without rendering: unit.
 pivot_add_test(NAME test_sim_conditions SOURCES test_sim_conditions.cpp LIBS pivot::sim pivot::robot)
+# The conditions' image effects, rendered (headless GL): integration.
+pivot_add_test(NAME test_sim_effects SOURCES test_sim_effects.cpp LIBS pivot::sim LABELS integration)

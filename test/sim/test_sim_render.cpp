@@ -18,6 +18,7 @@ namespace {
 
 Options testOptions() {
   Options o;  // defaults: tilt scope, 480 × 480 raw frame, texture seed 7, noise seed 1
+  o.conditions = loadConditions("ideal");  // the exact world; the conditions' image effects: test_sim_effects
   return o;
 }
 

@@ -62,10 +62,10 @@ struct PatientConditions {
 
 /// The endoscope image as a real camera head delivers it.
 struct ImageConditions {
-  /// Wet-tissue highlights of the tip light: scales the specular reflectance of the tissue (0 = the exact
-  /// world's matte tissue).
-  double specular = 1.0;
-  double specular_shininess = 0.9;                ///< MuJoCo shininess of wet tissue (0..1, higher = smaller)
+  /// Wet-tissue highlights of the tip light: strength of the specular lobe (1 = full scale at its peak at 5 cm;
+  /// 0 = the exact world's matte tissue).
+  double specular = 8.0;
+  double specular_exponent = 100.0;               ///< Phong exponent of the lobe (higher = smaller spots)
   /// Exposure time over which the camera's motion blurs the frame (0 = no motion blur).
   double exposure_time_s = 0.016;
   double black_level = 16.0;                      ///< grey level of black (0..255)
@@ -76,8 +76,10 @@ struct ImageConditions {
   double ae_max_gain = 4.0;
   /// The field of view clipped by the sensor as on the real tilt scope: the circle's radius × this,
   /// its centre shifted right by this fraction of the frame (1 and 0 = the circle inside the frame).
-  double fov_radius_scale = 1.22;
-  double fov_centre_shift_x = 0.03;
+  /// The defaults clip ~8 px of the circle at the right edge. (Circles clipped on two opposite sides,
+  /// as in much clinical video, are beyond the vision layer's circle detector today: docs/sim.md.)
+  double fov_radius_scale = 1.1;
+  double fov_centre_shift_x = 0.035;
   int jpeg_quality = 85;                          ///< JPEG compression quality 1..100 (0 = none)
   /// Tissue texture blur (Gaussian σ in texels) bringing the feature density to real tissue's (docs/sim.md).
   double texture_blur_px = 1.6;
