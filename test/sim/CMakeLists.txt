@@ -7,3 +7,6 @@ pivot_add_test(NAME test_sim_render SOURCES test_sim_render.cpp LIBS pivot::sim 
 pivot_add_test(NAME test_sim_conditions SOURCES test_sim_conditions.cpp LIBS pivot::sim pivot::robot)
 # The conditions' image effects, rendered (headless GL): integration.
 pivot_add_test(NAME test_sim_effects SOURCES test_sim_effects.cpp LIBS pivot::sim LABELS integration)
+# Trocar following in closed loop on the realistic world (no rendering): integration.
+pivot_add_test(NAME test_sim_trocar_following SOURCES test_sim_trocar_following.cpp
+  LIBS pivot::sim pivot::control pivot::robot LABELS integration)
