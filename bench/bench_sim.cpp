@@ -1,6 +1,8 @@
 // The simulator's per-frame cost and real-time factor.
 //   build-sim/bench/bench_sim --benchmark_counters_tabular=true
 // Goal (issue 5): render + optics ≤ 10 ms per frame. Camera 30 Hz, control 200 Hz, physics 1 kHz.
+// Issue 12: the realistic conditions (highlights, motion blur, AE, JPEG, the FRI arm with its sensors and
+// the wall's external torque) against the ideal world in the same run: second argument 1 vs 0.
 #include <pivot/sim/simulation.hpp>
 
 #include <benchmark/benchmark.h>
@@ -18,15 +20,19 @@ double processCpuSeconds() {
 
 namespace {
 
+/// range(0): raw frame size; range(1): 1 = realistic conditions, 0 = ideal.
 pivot::sim::Options benchOptions(benchmark::State& state) {
   pivot::sim::Options o;
   o.endoscope_size_px = static_cast<int>(state.range(0));
+  const bool realistic = state.range(1) != 0;
+  if (!realistic) o.conditions = pivot::sim::loadConditions("ideal");
+  state.SetLabel(realistic ? "realistic" : "ideal");
   return o;
 }
 
 /// Puts the scope 7 cm in with an instrument in view (a typical frame).
 void typicalView(pivot::sim::Simulation& sim) {
-  sim.robot().commandJointPositions(sim.configurationAboutTrocar(0.07, 0.05, 0.0));
+  sim.placeArm(sim.configurationAboutTrocar(0.07, 0.05, 0.0));
   sim.setInstrumentPose(0, {0.0, 0.0, 0.15});
   sim.step(2.0);
   (void)sim.renderEndoscope();  // GL context, texture upload
@@ -43,9 +49,14 @@ void BM_EndoscopeRenderPlusOptics(benchmark::State& state) {
   state.counters["raw_px"] = static_cast<double>(state.range(0));
   // Load-independent cost: CPU of all threads per frame (wall time ≈ this / cores on an idle machine).
   state.counters["process_cpu_ms"] = 1e3 * (processCpuSeconds() - cpu0) / static_cast<double>(state.iterations());
-  state.SetLabel(sim.glBackend());
 }
-BENCHMARK(BM_EndoscopeRenderPlusOptics)->Arg(480)->Arg(400)->Arg(320)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_EndoscopeRenderPlusOptics)
+    ->Args({480, 0})
+    ->Args({480, 1})
+    ->Args({400, 0})
+    ->Args({320, 0})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
 
 void BM_EndoscopeIdealRenderOnly(benchmark::State& state) {
   pivot::sim::Simulation sim(benchOptions(state));
@@ -53,9 +64,8 @@ void BM_EndoscopeIdealRenderOnly(benchmark::State& state) {
   const double cpu0 = processCpuSeconds();
   for (auto _ : state) benchmark::DoNotOptimize(sim.renderEndoscopeIdeal().data);
   state.counters["process_cpu_ms"] = 1e3 * (processCpuSeconds() - cpu0) / static_cast<double>(state.iterations());
-  state.SetLabel(sim.glBackend());
 }
-BENCHMARK(BM_EndoscopeIdealRenderOnly)->Arg(480)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_EndoscopeIdealRenderOnly)->Args({480, 0})->Unit(benchmark::kMillisecond)->UseRealTime();
 
 void BM_OverviewRender(benchmark::State& state) {
   pivot::sim::Simulation sim(benchOptions(state));
@@ -63,7 +73,7 @@ void BM_OverviewRender(benchmark::State& state) {
   (void)sim.overviewImage();
   for (auto _ : state) benchmark::DoNotOptimize(sim.overviewImage().data);
 }
-BENCHMARK(BM_OverviewRender)->Arg(480)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_OverviewRender)->Args({480, 0})->Unit(benchmark::kMillisecond)->UseRealTime();
 
 /// One simulated second: 1000 physics steps, a joint command every 5 ms (200 Hz, a slow sweep of A1),
 /// the newest camera frame fetched 30 times (each one rendered with optics), an instrument path.
@@ -93,7 +103,7 @@ void BM_RealTimeFactor(benchmark::State& state) {
   // an upper bound; simulated / CPU is the single-core figure.
   state.counters["rtf_per_cpu_core"] = simulated / (processCpuSeconds() - cpu0);
 }
-BENCHMARK(BM_RealTimeFactor)->Arg(480)->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(3.0);
+BENCHMARK(BM_RealTimeFactor)->Args({480, 0})->Args({480, 1})->Unit(benchmark::kMillisecond)->UseRealTime()->MinTime(3.0);
 
 /// Physics only (no frames): the 1 kHz arm integration, phantom and instrument updates.
 void BM_PhysicsOnly(benchmark::State& state) {
@@ -102,7 +112,7 @@ void BM_PhysicsOnly(benchmark::State& state) {
   state.counters["real_time_factor"] =
       benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
-BENCHMARK(BM_PhysicsOnly)->Arg(480)->Unit(benchmark::kMillisecond)->UseRealTime();
+BENCHMARK(BM_PhysicsOnly)->Args({480, 0})->Args({480, 1})->Unit(benchmark::kMillisecond)->UseRealTime();
 
 }  // namespace
 

@@ -50,7 +50,7 @@ std::vector<Field> fields(Conditions& c) {
       {"patient", "organ_amplitude_m", &p.organ_amplitude_m, 0, 0.02},
       {"patient", "breathing_phase_rad", &p.breathing_phase_rad, -inf, inf},
       {"patient", "wall_stiffness_n_per_m", &p.wall_stiffness_n_per_m, 0, 1e5},
-      {"image", "specular", &i.specular, 0, 10},
+      {"image", "specular", &i.specular, 0, 100},
       {"image", "specular_exponent", &i.specular_exponent, 1, 10000},
       {"image", "exposure_time_s", &i.exposure_time_s, 0, 0.1},
       {"image", "black_level", &i.black_level, 0, 100},

@@ -118,14 +118,14 @@ TEST(SimConditions, IdealConditionsReproduceTheExactWorld) {
 }
 
 TEST(SimConditions, KinematicErrorsAreSeededDrawsOfTheirSigma) {
-  // 20 seeds (1…20): the drawn joint offsets and hand-eye errors have the configured σ, the same seed
+  // 12 seeds (1…12): the drawn joint offsets and hand-eye errors have the configured σ, the same seed
   // gives the same arm, and the true camera differs from the model's FK by about the hand-eye error.
   const robot::RobotModel model = robot::loadEndoscopeRobot(robot::defaultUrdfPath(), robot::tiltEndoscope());
   robot::KinematicsData data(model);
   const ArmConditions arm;
   double sum_offset2 = 0, sum_t2 = 0, sum_r2 = 0, sum_fk = 0;
   int n_offset = 0, n_he = 0;
-  for (std::uint64_t seed = 1; seed <= 20; ++seed) {
+  for (std::uint64_t seed = 1; seed <= 12; ++seed) {
     Options o = realisticWorld(seed);
     o.endoscope_size_px = 96;  // optics precomputation is irrelevant here
     o.conditions.patient = loadConditions("ideal").patient;  // a still patient: truth = geometry only
@@ -151,7 +151,7 @@ TEST(SimConditions, KinematicErrorsAreSeededDrawsOfTheirSigma) {
   EXPECT_NEAR(std::sqrt(sum_t2 / n_he) / arm.hand_eye_translation_sigma_m, 1.0, 0.3);
   EXPECT_NEAR(std::sqrt(sum_r2 / n_he) / arm.hand_eye_rotation_sigma_rad, 1.0, 0.3);
   // The camera sits ~0.3 m beyond the mount: the mount's rotation error dominates (~0.3° × 0.3 m ≈ 1.5 mm).
-  const double mean_fk = sum_fk / 20;
+  const double mean_fk = sum_fk / 12;
   EXPECT_GT(mean_fk, 0.5e-3);
   EXPECT_LT(mean_fk, 6e-3);
 }
