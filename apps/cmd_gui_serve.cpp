@@ -25,6 +25,7 @@ struct GuiOptions {
   std::string web_dir;
   std::string scope = "tilt";
   double duration_s = 0.0;
+  std::string conditions = "realistic";
 };
 
 int runGui(const GuiOptions& options) {
@@ -42,6 +43,7 @@ int runGui(const GuiOptions& options) {
   gui::LiveOptions live_options;
   live_options.scope = options.scope;
   live_options.graph_dir = options.graph_dir;
+  live_options.backend_options["conditions"] = options.conditions;
   gui::LiveSystem system(live_options);
   gui::GuiServer server(system, server_options);
   server.listen();  // a port in use is an error before anything moves (no SO_REUSEPORT)
@@ -82,6 +84,8 @@ const Command gui_command{
       app.add_option("--graph", options->graph_dir, "folder the view graph is saved to and loaded from (loaded at start if present)");
       app.add_option("--web", options->web_dir, "folder of the page (default: installed share/pivot/web, PIVOT_WEB_DIR or the source tree)");
       app.add_option("--scope", options->scope, "endoscope on the flange")->check(CLI::IsMember({"tilt", "straight"}));
+      app.add_option("--conditions", options->conditions, "the simulated world: ideal, realistic (default), harsh, or a conditions YAML file")
+          ->capture_default_str();
       app.add_option("--duration", options->duration_s, "stop after this many seconds (0 = until Ctrl-C)")
           ->check(finiteIn(0.0, 1e7));
       return [options] { return runGui(*options); };

@@ -26,6 +26,8 @@ struct ScenarioOptions {
   double latency_s = scenario::Options{}.vision_latency_s;
   bool quiet = false;
   std::string robot;
+  std::string conditions = "realistic";
+  std::vector<std::string> overrides;
   bool dds = false;      ///< the simulator in a child process (pivot sim-serve), reached only through DDS
   int dds_domain = -1;   ///< its DDS domain (default ROS_DOMAIN_ID or 0)
 };
@@ -44,6 +46,8 @@ int runScenario(const ScenarioOptions& o) {
   options.write_figures = !o.no_figures;
   options.vision_latency_s = o.latency_s;
   options.urdf_path = o.robot;
+  options.conditions = o.conditions;
+  options.condition_overrides = o.overrides;
 #if PIVOT_HAVE_DDS
   if (o.dds) {
     options.make_backends = [o](const runtime::BackendRequest& request) {
@@ -92,6 +96,9 @@ const Command scenario_command{
                      "URDF of the arm carrying the tilt scope (default: the LBR Med 7, models/lbr_med7_r800_storz.urdf); "
                      "the world and the controller are built from it, the start pose by robot::startConfiguration")
           ->check(CLI::ExistingFile);
+      app.add_option("--conditions", o->conditions, "the simulated world: ideal, realistic (default), harsh, or a conditions YAML file")
+          ->capture_default_str();
+      app.add_option("--set", o->overrides, "override one condition, e.g. --set patient.breathing_rate_per_min=15 (repeatable)");
       app.add_flag("--no-figures", o->no_figures, "skip the PNG figures");
       app.add_flag("--quiet", o->quiet, "no progress lines");
 #if PIVOT_HAVE_DDS

@@ -136,7 +136,7 @@ int runTrack(const TrackOptions& options) {
 #ifdef PIVOT_HAVE_CONTROL
     if (ok) {
       control::Vector6d e_t;
-      if (control::homographyTaskError(h.G, K_live, e_t) == control::TaskStatus::Ok) {
+      if (control::homographyTaskError(h.G, K_live, K_target, e_t) == control::TaskStatus::Ok) {  // eq. (h_norm): each image its K′
         e_v = {e_t[0], e_t[1], e_t[2]};
         e_w = {e_t[3], e_t[4], e_t[5]};
       } else {

@@ -95,6 +95,7 @@ class Runner {
     Metrics m;
     m.scenario = name(kind_);
     m.seed = options_.seed;
+    m.conditions = options_.conditions;
     runtime_.start();
 
     // The paper's protocol: the robot holds the scope tip at the trocar, λ = 1 …
@@ -212,6 +213,10 @@ class Runner {
     request.urdf_path = o.urdf_path.empty() ? robot::defaultUrdfPath() : o.urdf_path;
     request.scope = "tilt";
     request.options["seed"] = std::to_string(o.seed);
+    request.options["conditions"] = o.conditions;
+    std::string overrides;
+    for (const std::string& a : o.condition_overrides) overrides += (overrides.empty() ? "" : ";") + a;
+    if (!overrides.empty()) request.options["condition_overrides"] = overrides;
     runtime::Backends b;
     if (o.make_backends) {
       b = o.make_backends(request);
@@ -386,6 +391,7 @@ nlohmann::json metricsJson(const Metrics& m) {
       {"execution_time_s", m.execution_time_s},
       {"limit_violations", m.limit_violations},
       {"seed", m.seed},
+      {"conditions", m.conditions},
   };
 }
 

@@ -25,7 +25,10 @@ Kind kindFromName(const std::string& name);
 std::vector<Kind> allKinds();
 
 struct Options {
-  std::uint64_t seed = 1;             ///< sensor noise and instrument paths; the texture is fixed
+  std::uint64_t seed = 1;             ///< sensor noise, the conditions' draws and instrument paths; the texture is fixed
+  /// The simulated world's conditions: ideal, realistic (default), harsh, or a conditions YAML file.
+  std::string conditions = "realistic";
+  std::vector<std::string> condition_overrides;  ///< "section.field=value"
   std::string detector = "sift";      ///< sift | orb | akaze
   std::string out_dir;                ///< results go to out_dir/<name>/; empty: nothing written
   bool write_figures = true;
@@ -68,6 +71,7 @@ struct Metrics {
   int path_length = 0;                 ///< vertices on the executed path
   int limit_violations = 0;            ///< commanded steps past a joint position or velocity limit
   std::uint64_t seed = 0;
+  std::string conditions;
   double wall_time_s = 0;              ///< how long the run took on this machine
   double simulated_time_s = 0;         ///< total simulated time of the run
   std::vector<double> vertex_switch_times_s;

@@ -29,7 +29,7 @@ const char* toString(TrocarFollowerStatus status) {
   return "unknown";
 }
 
-Eigen::Vector3d forceFromExternalTorque(const Eigen::Matrix<double, 3, kJoints>& J_c, const Vector7d& tau_ext,
+Eigen::Vector3d forceFromExternalTorque(const RcmJointJacobian& J_c, const robot::JointVector& tau_ext,
                                         double regularisation) {
   // Normal equations of min ‖J_cᵀ F − τ‖² + ε‖F‖²: (J_c J_cᵀ + ε I) F = J_c τ.
   const Eigen::Matrix3d A = J_c * J_c.transpose() + regularisation * Eigen::Matrix3d::Identity();
@@ -50,14 +50,16 @@ const Eigen::Vector3d& TrocarFollower::step(const TrocarFollowerInput& in, Troca
   out = TrocarFollowerOutput{};
   out.p_target_world = target_;
   const Eigen::Vector3d shaft = in.x_ip1 - in.x_i;
-  if (!(in.dt > 0.0) || !std::isfinite(in.dt) || !std::isfinite(in.lambda) || !in.tau_ext.allFinite() ||
-      !in.J_i.allFinite() || !in.J_ip1.allFinite() || !shaft.allFinite() || shaft.norm() < 1e-9) {
+  const Eigen::Index n = in.J_i.cols();
+  if (!(in.dt > 0.0) || !std::isfinite(in.dt) || !std::isfinite(in.lambda) || !in.tau_ext.allFinite() || n < 1 ||
+      in.J_ip1.cols() != n || in.tau_ext.size() != n || !in.J_i.allFinite() || !in.J_ip1.allFinite() ||
+      !shaft.allFinite() || shaft.norm() < 1e-9) {
     out.status = TrocarFollowerStatus::InvalidInput;
     return target_;
   }
   // J_c: the q̇ block of J_RCM (eq. dx_RCM) at the controller's λ, the shaft point at the trocar.
-  const Matrix38d J_rcm = rcmJacobian(in.J_i, in.J_ip1, in.x_i, in.x_ip1, in.lambda);
-  const Eigen::Matrix<double, 3, kJoints> J_c = J_rcm.leftCols<kJoints>();
+  const RcmJacobian J_rcm = rcmJacobian(in.J_i, in.J_ip1, in.x_i, in.x_ip1, in.lambda);
+  const RcmJointJacobian J_c = J_rcm.leftCols(n);
   out.force_world = forceFromExternalTorque(J_c, in.tau_ext, params_.regularisation);
   const Eigen::Vector3d axis = shaft.normalized();
   const Eigen::Vector3d lateral = out.force_world - axis * axis.dot(out.force_world);

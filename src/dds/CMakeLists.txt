@@ -26,7 +26,7 @@ target_include_directories(pivot_dds
   PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(pivot_dds
   PUBLIC pivot::servo pivot::vision pivot::robot ${OpenCV_LIBS}
-  PRIVATE pivot_options pivot_dds_idl CycloneDDS::ddsc Threads::Threads)
+  PRIVATE pivot_options $<BUILD_INTERFACE:pivot_dds_idl> CycloneDDS::ddsc Threads::Threads)
 if(TARGET pivot::runtime)
   # registerBackends needs the runtime's factory and WallClock.
   target_sources(pivot_dds PRIVATE register_backends.cpp)

@@ -565,6 +565,20 @@ BackendOptions backendOptionsFrom(const runtime::BackendRequest& request) {
   const double seed = number(opt, "seed", static_cast<double>(o.sim.noise_seed));
   if (seed < 0 || seed != std::floor(seed)) throw runtime::BackendError("sim: seed must be a non-negative integer");
   o.sim.noise_seed = static_cast<std::uint64_t>(seed);
+  // The world's conditions: a name (ideal, realistic, harsh) or a YAML file, then "section.field=value"
+  // overrides separated by ';'. The conditions' own seed follows the run's seed unless overridden.
+  try {
+    if (const auto it = opt.find("conditions"); it != opt.end()) o.sim.conditions = loadConditions(it->second);
+    if (opt.count("seed")) o.sim.conditions.seed = o.sim.noise_seed;
+    if (const auto it = opt.find("condition_overrides"); it != opt.end()) {
+      std::istringstream in(it->second);
+      for (std::string assignment; std::getline(in, assignment, ';');) {
+        if (!assignment.empty()) applyConditionOverride(o.sim.conditions, assignment);
+      }
+    }
+  } catch (const ConditionsError& e) {
+    throw runtime::BackendError(std::string("sim: ") + e.what());
+  }
   return o;
 }
 

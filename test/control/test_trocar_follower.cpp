@@ -29,6 +29,8 @@ class TrocarFollowerTest : public ::testing::Test {
   TrocarFollowerInput input(const Eigen::VectorXd& q, double lambda) {
     EXPECT_EQ(robot::forwardKinematics(model_, data_, q), robot::KinematicsStatus::Ok);
     TrocarFollowerInput in;
+    in.J_i.setZero(6, model_.nq());
+    in.J_ip1.setZero(6, model_.nq());
     robot::linkJacobian(model_, data_, link_i_, in.J_i);
     robot::linkJacobian(model_, data_, link_optical_, in.J_ip1);
     in.x_i = data_.linkPose(link_i_).translation();
@@ -36,8 +38,8 @@ class TrocarFollowerTest : public ::testing::Test {
     in.lambda = lambda;
     return in;
   }
-  static Eigen::Matrix<double, 3, kJoints> contactJacobian(const TrocarFollowerInput& in) {
-    return rcmJacobian(in.J_i, in.J_ip1, in.x_i, in.x_ip1, in.lambda).leftCols<kJoints>();
+  static RcmJointJacobian contactJacobian(const TrocarFollowerInput& in) {
+    return rcmJacobian(in.J_i, in.J_ip1, in.x_i, in.x_ip1, in.lambda).leftCols(in.J_i.cols());
   }
   static Eigen::Vector3d lateral(const TrocarFollowerInput& in, const Eigen::Vector3d& v) {
     const Eigen::Vector3d a = (in.x_ip1 - in.x_i).normalized();
@@ -74,7 +76,7 @@ TEST_F(TrocarFollowerTest, LeastSquaresRecoversTheForceFromTheTorques) {
   for (const auto& q : samples) {
     const TrocarFollowerInput in = input(q, 0.9);
     const Eigen::Vector3d F(n(rng), n(rng), n(rng));
-    const Vector7d tau = contactJacobian(in).transpose() * F;
+    const robot::JointVector tau = contactJacobian(in).transpose() * F;
     worst = std::max(worst, (forceFromExternalTorque(contactJacobian(in), tau, 1e-10) - F).norm());
   }
   EXPECT_LT(worst, 1e-5);
@@ -155,7 +157,7 @@ TEST_F(TrocarFollowerTest, ClosedLoopWithAMovingPortLowersDeviationAndForce) {
       const Eigen::Vector3d F = 500.0 * deviation;  // the wall on the shaft, towards the port
       TrocarFollowerInput in = base;
       in.tau_ext = contactJacobian(in).transpose() * F;
-      for (int j = 0; j < kJoints; ++j) in.tau_ext[j] += noise(rng);
+      for (Eigen::Index j = 0; j < in.tau_ext.size(); ++j) in.tau_ext[j] += noise(rng);
       TrocarFollowerOutput out;
       if (follow) target = follower.step(in, out);
       if (t >= 5.0) {  // after the start-up

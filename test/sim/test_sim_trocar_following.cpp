@@ -38,7 +38,7 @@ Outcome run(bool follow, std::uint64_t seed) {
   robot::forwardKinematics(model, data, state.position);
   const double lambda0 = control::lambdaFromTrocar(data.linkPose(link_i).translation(),
                                                    data.linkPose(link_optical).translation(), p_trocar_model);
-  EXPECT_TRUE(controller.initialise(control::Vector7d(state.position), lambda0));
+  EXPECT_TRUE(controller.initialise(state.position, lambda0));
   control::TrocarFollower follower;
   follower.reset(p_trocar_model);
   Outcome outcome;
@@ -51,8 +51,10 @@ Outcome run(bool follow, std::uint64_t seed) {
     in.mode = control::RcmMode::Velocity;
     in.dt = 0.005;
     in.p_trocar_world = p_trocar_model;
-    if (follow && state.external_torque.size() == control::kJoints) {
+    if (follow && state.external_torque.size() == model.nq()) {
       control::TrocarFollowerInput fin;
+      fin.J_i.setZero(6, model.nq());
+      fin.J_ip1.setZero(6, model.nq());
       robot::forwardKinematics(model, data, state.position);
       robot::linkJacobian(model, data, link_i, fin.J_i);
       robot::linkJacobian(model, data, link_optical, fin.J_ip1);

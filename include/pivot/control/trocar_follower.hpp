@@ -43,12 +43,12 @@ struct TrocarFollowerParams {
 };
 
 struct TrocarFollowerInput {
-  Matrix67d J_i = Matrix67d::Zero();      ///< world-frame geometric Jacobian at x_i (rows [v; ω])
-  Matrix67d J_ip1 = Matrix67d::Zero();    ///< world-frame geometric Jacobian at x_{i+1}
+  LinkJacobian J_i;                       ///< world-frame geometric Jacobian at x_i (6 × n, rows [v; ω]; sized by the caller)
+  LinkJacobian J_ip1;                     ///< world-frame geometric Jacobian at x_{i+1}
   Eigen::Vector3d x_i = Eigen::Vector3d::Zero();
   Eigen::Vector3d x_ip1 = Eigen::Vector3d::Zero();
   double lambda = 1.0;                    ///< the controller's λ: the RCM point on the shaft
-  Vector7d tau_ext = Vector7d::Zero();    ///< measured external joint torques (N·m)
+  robot::JointVector tau_ext;             ///< measured external joint torques (N·m), size n
   double dt = 0.005;                      ///< s
 };
 
@@ -68,8 +68,11 @@ struct TrocarFollowerOutput {
   Eigen::Vector3d p_target_world = Eigen::Vector3d::Zero();        ///< the new RCM target (m)
 };
 
-/// The lateral force estimate alone: F = argmin ‖J_cᵀ F − τ‖² + ε‖F‖², J_c = ∂x_RCM/∂q (3 × 7).
-Eigen::Vector3d forceFromExternalTorque(const Eigen::Matrix<double, 3, kJoints>& J_c, const Vector7d& tau_ext,
+/// The joint block J_c = ∂x_RCM/∂q of the RCM Jacobian (3 × n, inline storage).
+using RcmJointJacobian = Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::ColMajor, 3, robot::kMaxJoints>;
+
+/// The lateral force estimate alone: F = argmin ‖J_cᵀ F − τ‖² + ε‖F‖², J_c = ∂x_RCM/∂q (3 × n).
+Eigen::Vector3d forceFromExternalTorque(const RcmJointJacobian& J_c, const robot::JointVector& tau_ext,
                                         double regularisation);
 
 class TrocarFollower {

@@ -34,8 +34,9 @@ struct BackendOptions {
 runtime::Backends makeBackends(const BackendOptions& options);
 
 /// Registers the robot scheme "sim" (it brings its own camera, clock and world). Request options:
-/// "realtime" (0/1), "seed" (sensor noise seed), "scope", "camera_rate_hz", "pace_by_vision" (0/1),
-/// "overview_rate_hz"; the request's urdf_path and scope choose the arm.
+/// "realtime" (0/1), "seed" (sensor noise and conditions seed), "conditions" (ideal, realistic, harsh or a
+/// YAML file; default realistic), "condition_overrides" ("section.field=value;…"), "camera_rate_hz",
+/// "pace_by_vision" (0/1), "overview_rate_hz"; the request's urdf_path and scope choose the arm.
 void registerBackends(runtime::BackendFactory& factory);
 
 /// The scene controls a simulation offers (WorldPort::controls).
