@@ -23,10 +23,17 @@ add_library(pivot_dds
 add_library(pivot::dds ALIAS pivot_dds)
 target_include_directories(pivot_dds
   PUBLIC $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>
-  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR})
+  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR} ${CMAKE_CURRENT_BINARY_DIR})
+# The generated type descriptors are compiled into the library (pivot_dds_idl is an INTERFACE target of
+# sources, not something to install).
+get_target_property(pivot_dds_idl_sources pivot_dds_idl INTERFACE_SOURCES)
+target_sources(pivot_dds PRIVATE ${pivot_dds_idl_sources})
+add_dependencies(pivot_dds pivot_dds_idl_generate)
 target_link_libraries(pivot_dds
   PUBLIC pivot::servo pivot::vision pivot::robot ${OpenCV_LIBS}
-  PRIVATE pivot_options pivot_dds_idl CycloneDDS::ddsc Threads::Threads)
+  PRIVATE pivot_options CycloneDDS::ddsc Threads::Threads)
+# find_package(pivot) finds Cyclone DDS for the static pivot::dds.
+set(PIVOT_CONFIG_EXTRA_DEPENDENCIES "${PIVOT_CONFIG_EXTRA_DEPENDENCIES}\nfind_dependency(CycloneDDS CONFIG)" PARENT_SCOPE)
 if(TARGET pivot::runtime)
   # registerBackends needs the runtime's factory and WallClock.
   target_sources(pivot_dds PRIVATE register_backends.cpp)
