@@ -114,7 +114,7 @@ void TargetTracker::finish(HomographyResult& result, const cv::Mat& live) {
     if (r.ok()) {
       result.G = r.G;
       result.refined = true;
-    } else if (params_.require_refinement) {
+    } else if (result.inliers < params_.unrefined_min_inliers) {
       result.status = HomographyStatus::RefinementFailed;
       return;
     }

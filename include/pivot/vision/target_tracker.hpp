@@ -9,7 +9,8 @@
 ///    (pyramidal KLT with a forward–backward check); target points ↔ tracked points give G by the same robust
 ///    fit and checks;
 ///  - refinement: G is refined by direct alignment (DirectAligner) on the processed images (kept unrefined,
-///    HomographyResult::refined false, when the refinement diverges, unless require_refinement);
+///    HomographyResult::refined false, when the refinement diverges on a G with many inliers; refused
+///    (RefinementFailed) when it diverges on a weakly supported G);
 ///  - consistency: a G that moves the image corners by more than `max_frame_change` from the previous frame's
 ///    accepted estimate is `Inconsistent` (not used), unless the next estimate confirms it.
 /// HomographyResult::servo_mpd_px is the MPD the servo uses (refined G); mpd_px stays the paper's.
@@ -36,9 +37,10 @@ struct TrackerParams {
   HomographyParams homography;
   RefineParams refine;
   bool refine_enabled = true;
-  /// true: a diverged refinement refuses the frame (RefinementFailed); false (default): the verified
-  /// feature G is used unrefined (large viewpoint changes, where parallax defeats one homography).
-  bool require_refinement = false;
+  /// A diverged refinement refuses the frame (RefinementFailed) when the feature G has fewer inliers than
+  /// this; with at least this many the verified feature G is used unrefined (large viewpoint changes, where
+  /// parallax defeats a single photometric homography). 0: never refuse; a huge value: always.
+  int unrefined_min_inliers = 60;
   bool tracking_enabled = true;      ///< false: detect on every frame
   int redetect_every = 15;           ///< frames between detections while tracking holds
   int min_tracked = 25;              ///< fewer points surviving tracking → detect instead
