@@ -1,4 +1,4 @@
-# The video backend (ARCHITECTURE.md backends): camera ports on OpenCV's VideoCapture.
+# The video backend: camera ports for the runtime on OpenCV's VideoCapture (include/pivot/video/backend.hpp).
 find_package(OpenCV REQUIRED COMPONENTS core videoio)
 add_library(pivot_video video_backend.cpp)
 add_library(pivot::video ALIAS pivot_video)
