@@ -14,6 +14,7 @@
 /// Pure maths: no allocation, no exceptions.
 
 #include <pivot/control/rcm_jacobian.hpp>
+#include <pivot/robot/joint_vector.hpp>
 
 #include <Eigen/Core>
 
@@ -42,19 +43,23 @@ struct TrocarFollowerParams {
   std::string validate() const;
 };
 
+/// J_c = ∂x_RCM/∂q, 3 × n.
+using ContactJacobian = Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::ColMajor, 3, robot::kMaxJoints>;
+
+/// Any serial arm of n joints (J_i, J_ip1 6 × n, tau_ext n entries).
 struct TrocarFollowerInput {
-  Matrix67d J_i = Matrix67d::Zero();      ///< world-frame geometric Jacobian at x_i (rows [v; ω])
-  Matrix67d J_ip1 = Matrix67d::Zero();    ///< world-frame geometric Jacobian at x_{i+1}
+  LinkJacobian J_i;                       ///< world-frame geometric Jacobian at x_i (rows [v; ω]), 6 × n
+  LinkJacobian J_ip1;                     ///< world-frame geometric Jacobian at x_{i+1}, 6 × n
   Eigen::Vector3d x_i = Eigen::Vector3d::Zero();
   Eigen::Vector3d x_ip1 = Eigen::Vector3d::Zero();
   double lambda = 1.0;                    ///< the controller's λ: the RCM point on the shaft
-  Vector7d tau_ext = Vector7d::Zero();    ///< measured external joint torques (N·m)
+  robot::JointVector tau_ext;             ///< measured external joint torques (N·m), n entries
   double dt = 0.005;                      ///< s
 };
 
 enum class TrocarFollowerStatus {
   Ok = 0,
-  InvalidInput,   ///< non-finite input or dt ≤ 0: the target holds
+  InvalidInput,   ///< non-finite input, sizes that disagree or dt ≤ 0: the target holds
   InDeadBand,     ///< the filtered lateral force is inside the dead band: the target holds
   AtOffsetLimit,  ///< moving, clamped at max_offset_m
 };
@@ -69,7 +74,7 @@ struct TrocarFollowerOutput {
 };
 
 /// The lateral force estimate alone: F = argmin ‖J_cᵀ F − τ‖² + ε‖F‖², J_c = ∂x_RCM/∂q (3 × 7).
-Eigen::Vector3d forceFromExternalTorque(const Eigen::Matrix<double, 3, kJoints>& J_c, const Vector7d& tau_ext,
+Eigen::Vector3d forceFromExternalTorque(const ContactJacobian& J_c, const robot::JointVector& tau_ext,
                                         double regularisation);
 
 class TrocarFollower {
