@@ -146,6 +146,7 @@ runtime::WorldTruth truthOf(const Simulation& sim) {
   t.p_trocar_world = g.p_trocar_world;
   t.rcm_deviation_m = g.rcm_deviation_m;
   t.insertion_m = g.insertion_m;
+  t.wall_force_n = g.wall_force_n;  // conditions: compliant abdominal wall (0 in the ideal world)
   return t;
 }
 

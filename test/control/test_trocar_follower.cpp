@@ -29,16 +29,17 @@ class TrocarFollowerTest : public ::testing::Test {
   TrocarFollowerInput input(const Eigen::VectorXd& q, double lambda) {
     EXPECT_EQ(robot::forwardKinematics(model_, data_, q), robot::KinematicsStatus::Ok);
     TrocarFollowerInput in;
-    in.J_i.setZero(6, model_.nq());
-    in.J_ip1.setZero(6, model_.nq());
+    in.J_i.resize(6, model_.nq());
+    in.J_ip1.resize(6, model_.nq());
     robot::linkJacobian(model_, data_, link_i_, in.J_i);
     robot::linkJacobian(model_, data_, link_optical_, in.J_ip1);
+    in.tau_ext = robot::JointVector::Zero(model_.nq());
     in.x_i = data_.linkPose(link_i_).translation();
     in.x_ip1 = data_.linkPose(link_optical_).translation();
     in.lambda = lambda;
     return in;
   }
-  static RcmJointJacobian contactJacobian(const TrocarFollowerInput& in) {
+  static ContactJacobian contactJacobian(const TrocarFollowerInput& in) {
     return rcmJacobian(in.J_i, in.J_ip1, in.x_i, in.x_ip1, in.lambda).leftCols(in.J_i.cols());
   }
   static Eigen::Vector3d lateral(const TrocarFollowerInput& in, const Eigen::Vector3d& v) {

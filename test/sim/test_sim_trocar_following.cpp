@@ -53,8 +53,8 @@ Outcome run(bool follow, std::uint64_t seed) {
     in.p_trocar_world = p_trocar_model;
     if (follow && state.external_torque.size() == model.nq()) {
       control::TrocarFollowerInput fin;
-      fin.J_i.setZero(6, model.nq());
-      fin.J_ip1.setZero(6, model.nq());
+      fin.J_i.resize(6, model.nq());
+      fin.J_ip1.resize(6, model.nq());
       robot::forwardKinematics(model, data, state.position);
       robot::linkJacobian(model, data, link_i, fin.J_i);
       robot::linkJacobian(model, data, link_optical, fin.J_ip1);

@@ -14,6 +14,7 @@
 /// Pure maths: no allocation, no exceptions.
 
 #include <pivot/control/rcm_jacobian.hpp>
+#include <pivot/robot/joint_vector.hpp>
 
 #include <Eigen/Core>
 
@@ -42,19 +43,23 @@ struct TrocarFollowerParams {
   std::string validate() const;
 };
 
+/// J_c = ∂x_RCM/∂q, 3 × n.
+using ContactJacobian = Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::ColMajor, 3, robot::kMaxJoints>;
+
+/// Any serial arm of n joints (J_i, J_ip1 6 × n, tau_ext n entries).
 struct TrocarFollowerInput {
-  LinkJacobian J_i;                       ///< world-frame geometric Jacobian at x_i (6 × n, rows [v; ω]; sized by the caller)
-  LinkJacobian J_ip1;                     ///< world-frame geometric Jacobian at x_{i+1}
+  LinkJacobian J_i;                       ///< world-frame geometric Jacobian at x_i (rows [v; ω]), 6 × n
+  LinkJacobian J_ip1;                     ///< world-frame geometric Jacobian at x_{i+1}, 6 × n
   Eigen::Vector3d x_i = Eigen::Vector3d::Zero();
   Eigen::Vector3d x_ip1 = Eigen::Vector3d::Zero();
   double lambda = 1.0;                    ///< the controller's λ: the RCM point on the shaft
-  robot::JointVector tau_ext;             ///< measured external joint torques (N·m), size n
+  robot::JointVector tau_ext;             ///< measured external joint torques (N·m), n entries
   double dt = 0.005;                      ///< s
 };
 
 enum class TrocarFollowerStatus {
   Ok = 0,
-  InvalidInput,   ///< non-finite input or dt ≤ 0: the target holds
+  InvalidInput,   ///< non-finite input, sizes that disagree or dt ≤ 0: the target holds
   InDeadBand,     ///< the filtered lateral force is inside the dead band: the target holds
   AtOffsetLimit,  ///< moving, clamped at max_offset_m
 };
@@ -68,11 +73,8 @@ struct TrocarFollowerOutput {
   Eigen::Vector3d p_target_world = Eigen::Vector3d::Zero();        ///< the new RCM target (m)
 };
 
-/// The joint block J_c = ∂x_RCM/∂q of the RCM Jacobian (3 × n, inline storage).
-using RcmJointJacobian = Eigen::Matrix<double, 3, Eigen::Dynamic, Eigen::ColMajor, 3, robot::kMaxJoints>;
-
-/// The lateral force estimate alone: F = argmin ‖J_cᵀ F − τ‖² + ε‖F‖², J_c = ∂x_RCM/∂q (3 × n).
-Eigen::Vector3d forceFromExternalTorque(const RcmJointJacobian& J_c, const robot::JointVector& tau_ext,
+/// The lateral force estimate alone: F = argmin ‖J_cᵀ F − τ‖² + ε‖F‖², J_c = ∂x_RCM/∂q (3 × 7).
+Eigen::Vector3d forceFromExternalTorque(const ContactJacobian& J_c, const robot::JointVector& tau_ext,
                                         double regularisation);
 
 class TrocarFollower {
