@@ -38,7 +38,7 @@ find_package(Threads REQUIRED)
 set(PIVOT_MODELS_SOURCE_DIR "${PROJECT_SOURCE_DIR}/models")
 include(GNUInstallDirs)
 
-# Layers, top to bottom (ARCHITECTURE.md): each uses only the layers before it.
+# Layers, top to bottom (docs/CONVENTIONS.md §layers): each uses only the layers before it.
 foreach(layer robot control vision servo runtime)
   if(EXISTS "${PROJECT_SOURCE_DIR}/src/${layer}/CMakeLists.txt")
     add_subdirectory(src/${layer})

@@ -1,4 +1,4 @@
-// Per-frame vision pipeline on a synthetic 1000×1000 tilt-scope frame (reference §7.4): undistort, circle,
+// Per-frame vision pipeline on a synthetic 1000×1000 tilt-scope frame (docs/method.md §cameras): undistort, circle,
 // crop, rescale, features, match against a cached target, robust homography, MPD — whole and per stage,
 // SIFT and ORB, on one core.
 #include <pivot/vision/crop.hpp>

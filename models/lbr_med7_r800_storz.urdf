@@ -5,10 +5,10 @@
 
   Written by the pivot project from published kinematic facts:
   - arm joint origins and axes: the KUKA Med 7 kinematics as given in the authors' med7.xacro
-    (reference-implementation.md section 7.1); equivalent standard DH d = [0.34, 0, 0.40, 0, 0.40, 0, 0.126];
+    (docs/method.md §models); equivalent standard DH d = [0.34, 0, 0.40, 0, 0.40, 0, 0.126];
   - joint limits: lbr_fri_ros2_stack joint_limits.yaml (KUKA data sheet): position +-170/120/170/120/170/120/175 deg,
     velocity 98/98/100/130/140/180/180 deg/s (values below in rad and rad/s);
-  - endoscope mounts: storz_tilt_endoscope.xacro and storz_endoscope.xacro (section 7.2).
+  - endoscope mounts: storz_tilt_endoscope.xacro and storz_endoscope.xacro (docs/method.md §models).
   Geometry is deliberately simple (cylinders and spheres); inertials are coarse cylinder approximations,
   sufficient for the simulator's position-controlled arm.
 

@@ -1,5 +1,5 @@
 # Storz tilt endoscope through the DeckLink capture (1000x1000 crop): the authors' ROS camera_calibration result
-# (h_rcm_vs/config/decklink_storz_tilt_endoscope_calibrationdata/ost.yaml, 2021-05-24; reference-implementation.md section 7.4). Read by the simulator
+# (h_rcm_vs/config/decklink_storz_tilt_endoscope_calibrationdata/ost.yaml, 2021-05-24; docs/method.md §cameras). Read by the simulator
 # (its raw endoscope frame is this camera scaled to endoscope_size_px) and by pivot's vision tests and
 # benchmark. ROS camera_info layout.
 image_width: 1000

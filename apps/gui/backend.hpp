@@ -65,13 +65,13 @@ class Backend {
   virtual Reply saveGraph() = 0;
   virtual Reply loadGraph() = 0;
 
-  /// {"instruments": [{index, name, ...}], "phantom": {...}, "graph_dir"}; empty object when there is
-  /// no simulator.
-  virtual nlohmann::json simInfo() = 0;
-  /// @p action: "insert" | "retract" | "move" (scripted sweep) | "hold".
-  virtual Reply simInstrument(int index, const std::string& action) = 0;
-  /// @p action: "cw" | "ccw" | "tilt" | "reset".
-  virtual Reply simPhantom(const std::string& action) = 0;
+  /// What the system's world offers (runtime::WorldPort: a simulator's scene controls, e.g.
+  /// {"controls": [{"target": "instrument:0", "actions": [...]}, ...], "instruments": [...], "graph_dir"});
+  /// an empty object on a real system, which has no world.
+  virtual nlohmann::json worldInfo() = 0;
+  /// Runs scene control @p action on @p target ("instrument:0", "phantom", …); 404 when there is no world
+  /// or no such target, 400 for an unknown action.
+  virtual Reply worldControl(const std::string& target, const std::string& action) = 0;
 };
 
 }  // namespace pivot::gui

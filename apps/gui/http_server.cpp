@@ -718,7 +718,7 @@ Response GuiServer::Impl::handle(const Request& r, std::uint64_t epoch) {
     }
     if (!r.lease.empty()) holdsLease(r.lease);  // any read with the lease keeps it
     if (r.path == "/api/graph") return jsonResponse(Reply::ok(backend.graph()));
-    if (r.path == "/api/sim") return jsonResponse(Reply::ok(backend.simInfo()));
+    if (r.path == "/api/sim") return jsonResponse(Reply::ok(backend.worldInfo()));
     if (r.path.rfind("/api/views/", 0) == 0) {
       const auto id = parseViewId(r.path.substr(11));
       const auto png = id ? backend.viewPng(*id) : std::nullopt;
@@ -797,13 +797,13 @@ Response GuiServer::Impl::handleApiPost(const Request& r, const json& body, std:
     }
     const auto i = integerIn(*index, 0, kMaxInstrumentIndex);
     if (!i) return refusal(400, "bad_request", "index out of range (0…" + std::to_string(kMaxInstrumentIndex) + ")");
-    return jsonResponse(backend.simInstrument(static_cast<int>(*i), action->get<std::string>()));
+    return jsonResponse(backend.worldControl("instrument:" + std::to_string(*i), action->get<std::string>()));
   }
   if (p == "/api/sim/phantom") {
     if (auto bad = fields({"action"})) return *bad;
     const auto action = body.find("action");
     if (action == body.end() || !action->is_string()) return refusal(400, "bad_request", "expected {\"action\": \"cw\"|\"ccw\"|\"tilt\"|\"reset\"}");
-    return jsonResponse(backend.simPhantom(action->get<std::string>()));
+    return jsonResponse(backend.worldControl("phantom", action->get<std::string>()));
   }
   if (auto bad = fields({})) return *bad;
   if (p == "/api/capture") return jsonResponse(backend.capture());

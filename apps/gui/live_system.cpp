@@ -374,7 +374,7 @@ Reply LiveSystem::loadGraph() {
   std::optional<servo::ViewGraph> graph;
   try {
     const vision::HomographyEstimator estimator(runtime_->session().params().homography);
-    graph = servo::ViewGraph::load(options_.graph_dir, estimator);
+    graph = servo::ViewGraph::load(options_.graph_dir, estimator, servo::GraphLimits::forRobot(*model_));  // DOF and joint limits of this arm
   } catch (const std::exception& e) {
     return Reply::refused(409, "load_failed", e.what());
   }
@@ -402,7 +402,7 @@ Reply LiveSystem::worldControl(const std::string& target, const std::string& act
   return Reply::ok({{"target", target}, {"action", action}});
 }
 
-json LiveSystem::simInfo() {
+json LiveSystem::worldInfo() {
   runtime::WorldPort* world = runtime_->backends().world.get();
   if (!world) return json::object();
   json controls = json::array();
@@ -419,21 +419,6 @@ json LiveSystem::simInfo() {
           {"phantom_actions", {"cw", "ccw", "tilt", "reset"}},
           {"instrument_actions", {"insert", "retract", "move", "hold"}},
           {"graph_dir", fs::absolute(options_.graph_dir).string()}};
-}
-
-Reply LiveSystem::simInstrument(int index, const std::string& action) {
-  if (index < 0 || index > 1) return Reply::refused(404, "unknown_instrument", "instruments: 0, 1");
-  if (action != "insert" && action != "retract" && action != "move" && action != "hold") {
-    return Reply::refused(400, "bad_action", "instrument actions: insert, retract, move, hold");
-  }
-  return worldControl("instrument:" + std::to_string(index), action);
-}
-
-Reply LiveSystem::simPhantom(const std::string& action) {
-  if (action != "cw" && action != "ccw" && action != "tilt" && action != "reset") {
-    return Reply::refused(400, "bad_action", "phantom actions: cw, ccw, tilt, reset");
-  }
-  return worldControl("phantom", action);
 }
 
 }  // namespace pivot::gui

@@ -98,15 +98,13 @@ class LiveSystem final : public Backend {
   Reply clearFault() override;
   Reply saveGraph() override;
   Reply loadGraph() override;
-  nlohmann::json simInfo() override;
-  Reply simInstrument(int index, const std::string& action) override;
-  Reply simPhantom(const std::string& action) override;
+  nlohmann::json worldInfo() override;
+  Reply worldControl(const std::string& target, const std::string& action) override;
 
  private:
   void encoderLoop();
   void rebuildGraphSnapshot();
   Reply refusal(servo::Reason reason) const;
-  Reply worldControl(const std::string& target, const std::string& action);
 
   LiveOptions options_;
   robot::EndoscopeLinks scope_;

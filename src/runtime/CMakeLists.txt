@@ -1,4 +1,4 @@
-# The runtime layer (ARCHITECTURE.md): the one servo loop, its ports and the backend factory.
+# The runtime layer (docs/CONVENTIONS.md §layers): the one servo loop, its ports and the backend factory.
 add_library(pivot_runtime
   ports.cpp
   recorder.cpp

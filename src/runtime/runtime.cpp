@@ -158,6 +158,9 @@ struct Runtime::Impl {
         result_work_s = work;
       }
       vision_changed.notify_all();
+      // Done with the frame now, not when a later tick applies the result: a world that waits for the
+      // worker (CameraPort::visionBusy) must be able to advance to that tick.
+      backends.camera->visionBusy(false, frame.sequence);
     }
   }
 
@@ -170,7 +173,6 @@ struct Runtime::Impl {
     }
     session->applyAnalysis(analysis_tmp);
     vision_in_flight = false;
-    backends.camera->visionBusy(false, in_flight_sequence);
     last_vision_latency = now - in_flight_capture_time;
     ++frames_processed;
     if (vision_window_start < 0 || now - vision_window_start > 1.0) {
@@ -228,6 +230,7 @@ struct Runtime::Impl {
       ++frames_dropped;  // the worker is busy: dropped, never queued
       return;
     }
+    backends.camera->visionBusy(true, frame_tmp.sequence);  // before the worker can answer false
     {
       std::lock_guard lock(vision_mutex);
       job = frame_tmp;
@@ -238,7 +241,6 @@ struct Runtime::Impl {
     vision_due = now + options.vision_latency_s;
     in_flight_sequence = frame_tmp.sequence;
     in_flight_capture_time = frame_tmp.time_s;
-    backends.camera->visionBusy(true, frame_tmp.sequence);
   }
 
   void send(const JointVector& q) {

@@ -1,4 +1,4 @@
-# The MuJoCo simulator layer (ARCHITECTURE.md). Headless GL (EGL, else OSMesa) is opened at run time,
+# The MuJoCo simulator layer (docs/CONVENTIONS.md §layers). Headless GL (EGL, else OSMesa) is opened at run time,
 # so only the headers are needed at build time.
 find_package(mujoco REQUIRED)
 find_package(yaml-cpp REQUIRED)

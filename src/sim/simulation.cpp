@@ -39,7 +39,7 @@ void installMujocoHandlers() {
 constexpr int kInstruments = 2;
 
 /// The raw-frame camera model: the scope's calibration (models/storz_<scope>_endoscope_camera.yaml, the
-/// authors' ost.yaml of reference §7.4) scaled from its size to endoscope_size_px (pixel centres:
+/// authors' ost.yaml, docs/method.md §cameras) scaled from its size to endoscope_size_px (pixel centres:
 /// x' = (x + 0.5) s − 0.5).
 EndoscopeCameraModel makeCameraModel(const Options& o) {
   const std::string path = o.camera_info_path.empty()
@@ -268,7 +268,7 @@ struct Simulation::Impl {
     joint_offset = Eigen::VectorXd::Zero(q.size());
     for (Eigen::Index j = 0; j < q.size(); ++j) joint_offset[j] = cond.arm.joint_offset_sigma_rad * unit(draw);
 
-    // The trocar: the scope tip at the start configuration (λ = 1, reference §7.3).
+    // The trocar: the scope tip at the start configuration (λ = 1, docs/method.md §start).
     if (robot::forwardKinematics(model, kinematics, q) != robot::KinematicsStatus::Ok) {
       throw SimError("forward kinematics failed at q_initial");
     }

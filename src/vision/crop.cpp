@@ -13,7 +13,7 @@ cv::Rect maxRectangleInCircle(cv::Size image_size, const Circle& circle, double 
   }
   const double cx = circle.center_x, cy = circle.center_y;
   if (cx < 0.0 || cy < 0.0 || cx > image_size.width - 1.0 || cy > image_size.height - 1.0) return {};
-  // reference §3.6: the inscribed rectangle of the aspect ratio, w = 2r / sqrt(1 + (h/w)²) …
+  // docs/method.md §crop: the inscribed rectangle of the aspect ratio, w = 2r / sqrt(1 + (h/w)²) …
   const double ratio = 1.0 / aspect;  // height / width
   double w = 2.0 * r / std::sqrt(ratio * ratio + 1.0);
   double h = ratio * w;

@@ -1,5 +1,7 @@
 // The paper's clinical scenarios, closed loop in the simulator (seed 1, SIFT): the CI subset of
-// `pivot scenario all`.
+// `pivot scenario all`. The accuracy tests run in the `ideal` world, where the only errors are the
+// controller's and the vision's own (the comparison); RealisticWorld* run the default `realistic` world
+// (true arm ≠ model, FRI response, breathing, compliant wall, image effects) with the tolerances it allows.
 #include "scenario.hpp"
 
 #include <gtest/gtest.h>
@@ -13,6 +15,7 @@ Options ciOptions() {
   Options o;
   o.seed = 1;
   o.detector = "sift";
+  o.conditions = "ideal";
   o.progress = [](const std::string& line) { std::fprintf(stderr, "  %s\n", line.c_str()); };
   return o;
 }
@@ -64,6 +67,22 @@ TEST(Scenario, AnyToAnyOnTheSixJointUr5e) {
   EXPECT_LT(m.final_mpd_mean_px, 1.5);
   EXPECT_LT(m.tip_deviation_mm, 1.0);
   EXPECT_EQ(m.limit_violations, 0);
+}
+
+// The default world: the servo converges through the errors of real hardware and a breathing patient. The
+// true RCM deviation (true shaft to the true, moving port) and the tip deviation are bounded by the port's
+// and organs' 2 mm breathing amplitude, which the fixed RCM of the paper does not follow.
+TEST(Scenario, RealisticWorldAnyToAnyConverges) {
+  Options o = ciOptions();
+  o.conditions = "realistic";
+  const Metrics m = run(Kind::AnyToAny, o);
+  print(m);
+  EXPECT_TRUE(m.success) << m.failure;
+  EXPECT_EQ(m.limit_violations, 0);
+  EXPECT_GE(m.final_mpd_mean_px, 0.0);
+  EXPECT_LT(m.final_mpd_mean_px, 1.5);
+  EXPECT_LT(m.rcm_max_mm, 3.0);
+  EXPECT_LT(m.tip_deviation_mm, 3.0);
 }
 
 // Simulated time and seeds make a run repeatable to the bit: the same numbers on a slow and a fast machine.

@@ -67,12 +67,11 @@ class RecordingBackend : public Backend {
   Reply clearFault() override { record("clear_fault"); return Reply::ok(); }
   Reply saveGraph() override { record("save"); return Reply::ok(); }
   Reply loadGraph() override { record("load"); return Reply::ok(); }
-  json simInfo() override { return json::object(); }
-  Reply simInstrument(int index, const std::string& action) override {
-    record("instrument " + std::to_string(index) + " " + action);
+  json worldInfo() override { return json::object(); }
+  Reply worldControl(const std::string& target, const std::string& action) override {
+    record((target.rfind("instrument:", 0) == 0 ? "instrument " + target.substr(11) : target) + " " + action);
     return Reply::ok();
   }
-  Reply simPhantom(const std::string& action) override { record("phantom " + action); return Reply::ok(); }
 };
 
 class HttpServerTest : public ::testing::Test {

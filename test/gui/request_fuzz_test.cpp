@@ -42,9 +42,8 @@ class CountingBackend : public Backend {
   Reply clearFault() override { return Reply::ok(); }
   Reply saveGraph() override { return Reply::ok(); }
   Reply loadGraph() override { return Reply::ok(); }
-  json simInfo() override { return json::object(); }
-  Reply simInstrument(int, const std::string&) override { return Reply::ok(); }
-  Reply simPhantom(const std::string&) override { return Reply::ok(); }
+  json worldInfo() override { return json::object(); }
+  Reply worldControl(const std::string&, const std::string&) override { return Reply::ok(); }
 };
 
 /// Sends @p bytes, half-closes, and returns what came back before the server closed (2 s at most).

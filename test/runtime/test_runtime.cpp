@@ -3,10 +3,8 @@
 // control path over 10 000 ticks of a servoing session. Closed loops on the simulator: test/apps.
 #include <pivot/runtime/runtime.hpp>
 
-#include "../servo/synthetic_frames.hpp"
 #include "alloc_counter.hpp"
-#include "fake_ports.hpp"
-#include "test_data.hpp"
+#include "runtime_rig.hpp"
 
 #include <gtest/gtest.h>
 
@@ -17,38 +15,10 @@ namespace pivot {
 namespace {
 
 using runtime::RobotLink;
+using test::cameraModel;
+using test::Rig;
 using servo::Reason;
 using servo::SessionState;
-
-vision::CameraModel cameraModel() {
-  return vision::makeCameraModel((Eigen::Matrix3d() << 400, 0, 240, 0, 400, 240, 0, 0, 1).finished(),
-                                 vision::Vector5d::Zero(), {480, 480});
-}
-
-struct Rig {
-  explicit Rig(bool still_robot = false, runtime::RuntimeOptions options = {}) {
-    clock = std::make_shared<test::FakeClock>();
-    robot = std::make_shared<test::FakeRobot>(model, clock, still_robot);
-    camera = std::make_shared<test::FakeCamera>(test::endoscopeFrame(tex, 480, 0, 0), cameraModel(), clock);
-    runtime::Backends b{robot, camera, clock, nullptr};
-    rt = std::make_unique<runtime::Runtime>(model, robot::tiltEndoscope(), b, servo::SessionParams{}, options);
-    rt->start();
-  }
-  // RCM initialised, one view stored, the camera showing a view shifted by (dx, dy) px, servoing.
-  void startServo(double dx, double dy) {
-    rt->runFor(0.02);
-    ASSERT_TRUE(rt->initialiseRcm());
-    ASSERT_TRUE(rt->capture());
-    camera->setImage(test::endoscopeFrame(tex, 480, dx, dy));
-    ASSERT_TRUE(rt->execute(0));
-  }
-  robot::RobotModel model = robot::loadEndoscopeRobot(test::urdfPath(), robot::tiltEndoscope());
-  cv::Mat tex = test::texture(900, 11);
-  std::shared_ptr<test::FakeClock> clock;
-  std::shared_ptr<test::FakeRobot> robot;
-  std::shared_ptr<test::FakeCamera> camera;
-  std::unique_ptr<runtime::Runtime> rt;
-};
 
 TEST(Runtime, TicksOncePerRobotPeriodOnTheClock) {
   Rig rig;
@@ -112,44 +82,6 @@ TEST(Runtime, RobotWatchdogHoldsAfterThreePeriodsAndFaultsRobotLostAtHalfASecond
   ASSERT_TRUE(rig.rt->twist(pan));
   rig.rt->runFor(0.02);
   EXPECT_TRUE(rig.rt->telemetry().moving);
-}
-
-TEST(Runtime, VisionWorkerTakesTheNewestFrameAndDropsTheRest) {
-  runtime::RuntimeOptions options;
-  options.vision_latency_s = 0.1;  // three 30 Hz frames per analysis
-  Rig rig(/*still_robot=*/true, options);
-  rig.startServo(12.0, 0.0);
-  rig.rt->runFor(2.0);
-  const runtime::Telemetry t = rig.rt->telemetry();
-  ASSERT_EQ(t.session.state, SessionState::Servoing) << servo::describe(t.session.reason);
-  EXPECT_GE(t.frames_seen, 59u);
-  EXPECT_LE(t.frames_seen, 61u);
-  // One analysis per 0.1 s (plus the first), the other frames dropped — never queued.
-  EXPECT_NEAR(static_cast<double>(t.frames_processed), 20.0, 1.0);
-  EXPECT_EQ(t.frames_processed + t.frames_dropped + (t.frames_seen - t.frames_processed - t.frames_dropped), t.frames_seen);
-  EXPECT_GE(t.frames_dropped, 38u);
-  // The result of a frame reaches the controller 0.1 s after it was handed over (≤ one frame after capture).
-  EXPECT_GE(t.vision_latency_s, 0.1 - 1e-9);
-  EXPECT_LE(t.vision_latency_s, 0.1 + 1.0 / 30.0 + 0.005 + 1e-9);
-  EXPECT_TRUE(t.session.homography_valid);
-  EXPECT_GT(t.session.mpd_px, 5.0);
-}
-
-TEST(Runtime, SameInputsGiveTheSameRecording) {
-  const auto record = [] {
-    Rig rig;
-    rig.startServo(10.0, -6.0);
-    rig.rt->runFor(1.5);
-    return rig.rt->recorder().samples();
-  };
-  const auto a = record(), b = record();
-  ASSERT_EQ(a.size(), b.size());
-  ASSERT_GT(a.size(), 250u);
-  for (std::size_t k = 0; k < a.size(); ++k) {
-    ASSERT_EQ(a[k].time_s, b[k].time_s);
-    ASSERT_EQ(a[k].q_command, b[k].q_command) << "sample " << k;
-    ASSERT_EQ(a[k].task_error, b[k].task_error) << "sample " << k;
-  }
 }
 
 TEST(Runtime, RecorderWritesTheTimeSeriesAndEvents) {

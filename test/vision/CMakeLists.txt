@@ -72,7 +72,7 @@ pivot_cli_test(calibrate_pattern_never_found WILL_FAIL COMMAND pivot calibrate -
 pivot_cli_test(calibrate_no_images WILL_FAIL COMMAND pivot calibrate --images ${cli_dir}/nothing-*.png --square 0.025 --out ${cli_dir}/cal.yaml)
 pivot_cli_test(calibrate_bad_pattern WILL_FAIL COMMAND pivot calibrate --images ${cli_dir}/no_pattern --pattern 9by6 --square 0.025 --out ${cli_dir}/cal.yaml)
 
-# With the real data (reference §8); absent data → the test is skipped, saying why.
+# With the real data (docs/method.md §real-data); absent data → the test is skipped, saying why.
 set(data_dir ${PROJECT_SOURCE_DIR}/../shared/data)
 if(DEFINED ENV{PIVOT_TEST_DATA})
   set(data_dir $ENV{PIVOT_TEST_DATA})

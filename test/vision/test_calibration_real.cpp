@@ -15,7 +15,7 @@ TEST(CalibrationReal, ReproducesOstYaml) {
   const auto files = pv::listImages((dir / "left-*.png").string());
   ASSERT_EQ(files.size(), 53u);
   pv::CalibrationParams params;
-  params.pattern = {9, 6};  // 10×7 squares (reference §8)
+  params.pattern = {9, 6};  // 10×7 squares (docs/method.md §real-data)
   params.square_m = 0.025;
   const pv::CalibrationResult result = pv::calibrateChessboard(files, params);
   const pv::CameraModel& c = result.camera;

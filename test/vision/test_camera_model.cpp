@@ -32,7 +32,7 @@ TEST(CameraModel, ReadsRosOstYaml) {
 }
 
 TEST(CameraModel, ProjectionMatrixAsRosComputesIt) {
-  // reference §8: getOptimalNewCameraMatrix(alpha = 0) reproduces the ost projection_matrix.
+  // docs/method.md §real-data: getOptimalNewCameraMatrix(alpha = 0) reproduces the ost projection_matrix.
   PIVOT_REQUIRE_DATA(ost, "storz_straight_calibration/ost.yaml");
   const pv::CameraModel loaded = pv::loadCameraInfo(ost.string());
   const pv::CameraModel made = pv::makeCameraModel(loaded.K, loaded.D, loaded.size(), "decklink");

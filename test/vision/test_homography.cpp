@@ -30,7 +30,7 @@ TEST(Homography, DetectorNames) {
 }
 
 TEST(Homography, ConsecutiveRealFrames) {
-  // reference §8: frame 0→1 with SIFT, ratio 0.7, RANSAC 5 px: 70 good, 69 inliers, MPD 3.98 px.
+  // docs/method.md §real-data: frame 0→1 with SIFT, ratio 0.7, RANSAC 5 px: 70 good, 69 inliers, MPD 3.98 px.
   PIVOT_REQUIRE_DATA(dir, "laparoscopy/sequence_240x320");
   const pv::HomographyEstimator estimator;  // SIFT, MAGSAC, 5 px
   const cv::Mat f0 = sequenceFrame(dir, 0), f1 = sequenceFrame(dir, 1);

@@ -13,7 +13,7 @@ namespace pv = pivot::vision;
 
 namespace {
 
-/// The tilt scope of reference §7.4 (1000×1000).
+/// The tilt scope of docs/method.md §cameras (1000×1000).
 pv::CameraModel tiltScope() { return pv::loadCameraInfo(pivot::test::modelsDirectory() + "/storz_tilt_endoscope_camera.yaml"); }
 
 /// Sub-pixel centroid of the bright pixels (above half the maximum) of a grey image.
@@ -31,7 +31,7 @@ cv::Point2d brightCentroid(const cv::Mat& grey) {
 TEST(Crop, LargestFourThreeRectangleInsideTheCircle) {
   const pv::Circle circle{499.3, 539.6, 270.0};
   const cv::Rect r = pv::maxRectangleInCircle({1000, 1000}, circle);
-  // reference §3.6: w = 1.6 r′, h = 1.2 r′ with r′ = r − 10
+  // docs/method.md §crop: w = 1.6 r′, h = 1.2 r′ with r′ = r − 10
   EXPECT_NEAR(r.width, 1.6 * 260.0, 1.0);
   EXPECT_NEAR(r.height, 1.2 * 260.0, 1.0);
   for (const cv::Point2d corner : {cv::Point2d(r.x, r.y), cv::Point2d(r.x + r.width, r.y),
@@ -66,7 +66,7 @@ TEST(Crop, IntrinsicsFollowTheImageThroughCropAndResize) {
   const cv::Point2d seen = brightCentroid(out);
   EXPECT_NEAR(seen.x, q.x(), 0.1);
   EXPECT_NEAR(seen.y, q.y(), 0.1);
-  EXPECT_NEAR(K_prime(0, 0), 502.0 * 320.0 / 416.0, 1e-9);  // focal lengths scale too (reference §9.14)
+  EXPECT_NEAR(K_prime(0, 0), 502.0 * 320.0 / 416.0, 1e-9);  // focal lengths scale too (docs/method.md §D14)
   EXPECT_NEAR(K_prime(1, 1), 507.7 * 240.0 / 312.0, 1e-9);
 }
 

@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// The ports that a real arm, a real camera and the simulator implement (ARCHITECTURE.md, servo layer).
+/// The ports that a real arm, a real camera and the simulator implement (docs/CONVENTIONS.md §layers, servo layer).
 /// Nothing above the servo layer knows who implements them.
 
 #include <pivot/robot/joint_vector.hpp>

@@ -120,7 +120,7 @@ struct SessionParams {
   control::RcmControllerParams controller;   ///< gains, damping, bounds (eq. pid); the paper's by default
   /// Scale on the task rows of Kp, Ki, Kd when servoing on images, per camera DOF [v_x v_y v_z ω_x ω_y ω_z]
   /// (mapped through the projection). Why not 1: the paper's gains were tuned on a loop whose trajectory
-  /// controller realised only ≈ 0.13 of each step (reference §9.8); applied at full strength through a
+  /// controller realised only ≈ 0.13 of each step (docs/method.md §D9); applied at full strength through a
   /// 30 Hz camera, the 10-frame moving average and 0.1–0.15 s of image latency they oscillate and diverge
   /// (tested with `pivot scenario --vision-latency`). e_ω = vee(H − Hᵀ) ≈ 2θ doubles the rotation gain and
   /// e_v ≈ t/d makes the translation gain grow as the scope nears the tissue, hence the smaller v scale.
@@ -135,7 +135,7 @@ struct SessionParams {
   double rcm_fault_bound_m = 0.005;          ///< measured RCM deviation past this → fault
   int edge_min_inliers = 25;                 ///< a homography with this many inliers links two views (cost 1)
   /// Dijkstra cost of the paper's capture-order edge when no homography verifies it: such an edge is used
-  /// only when no verified path exists (the authors' unconditional edges made the servo fail, ref. §9.22).
+  /// only when no verified path exists (the authors' unconditional edges made the servo fail, docs/method.md §D21).
   double unverified_edge_cost = 100.0;
   double manual_twist_timeout_s = 0.2;       ///< dead-man: a manual twist not refreshed this long → zero
   int final_confirm_frames = 5;              ///< consecutive frames below mpd_final_px to converge

@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// The simulator (ARCHITECTURE.md, sim layer): a MuJoCo 2.2 world built from pivot's one URDF — the
+/// The simulator (docs/CONVENTIONS.md §layers, sim layer): a MuJoCo 2.2 world built from pivot's one URDF — the
 /// LBR Med 7 with the selected Storz scope, its tip light and camera — inside an abdominal phantom with
 /// a body-wall trocar, a non-planar organ surface, two laparoscopic instruments and phantom repositioning.
 ///
@@ -40,7 +40,7 @@ class SimError : public std::runtime_error {
 };
 
 /// The endoscope camera as a calibration would give it: the plumb_bob model of the raw frame
-/// (reference §7.4, scaled to the rendered size) and where the scope's field of view sits in it.
+/// (docs/method.md §cameras, scaled to the rendered size) and where the scope's field of view sits in it.
 /// Give K and D to the vision layer to undistort; the FOV circle is ground truth for its detector.
 struct EndoscopeCameraModel {
   cv::Size image_size;               ///< raw frame size (px)
@@ -59,7 +59,7 @@ struct Options {
   std::string urdf_path;             ///< empty: robot::defaultUrdfPath()
   std::string scope = "tilt";        ///< "tilt" (the paper's) or "straight"
   Eigen::VectorXd q_initial;         ///< empty: robot::startConfiguration() (the authors' q0 on the LBR)
-  /// The trocar is where the scope tip is at q_initial (λ = 1, reference §7.3); the body-wall port and
+  /// The trocar is where the scope tip is at q_initial (λ = 1, docs/method.md §start); the body-wall port and
   /// the phantom are placed around it.
   double physics_rate_hz = 1000.0;
   /// Arm tracking (FRI position mode): first-order lag towards the commanded positions with this time
@@ -75,7 +75,7 @@ struct Options {
   /// The scope's calibration (ROS camera_info YAML); empty: models/storz_<scope>_endoscope_camera.yaml.
   std::string camera_info_path;
   /// The scope's field stop in the raw frame, as fractions of its size. (The real tilt scope's circle is
-  /// off-centre and clipped by the frame edge, reference §3.5/§8.1; here it sits inside the frame.)
+  /// off-centre and clipped by the frame edge, docs/method.md §circle, §real-data; here it sits inside the frame.)
   double fov_centre_x = 0.52, fov_centre_y = 0.50, fov_radius = 0.42;
   /// Ideal-render focal length relative to the raw frame's (1 = no loss at the centre; lower = faster).
   double render_scale = 1.0;

@@ -1,6 +1,6 @@
 #pragma once
 /// @file
-/// Chessboard calibration as ROS camera_calibration does it (reference §8): inner corners found on a copy
+/// Chessboard calibration as ROS camera_calibration does it (docs/method.md §real-data): inner corners found on a copy
 /// downscaled to about 640 px, refined with cornerSubPix at full resolution, calibrateCamera with k3 fixed.
 ///
 /// Usage:
@@ -30,7 +30,7 @@ struct CalibrationParams {
   cv::Size pattern{9, 6};      ///< inner corners (columns, rows)
   double square_m = 0.0245;    ///< edge of one square, metres
   int detection_max_dim = 640; ///< corners are searched on a copy whose larger side is at most this
-  bool fix_k3 = true;          ///< without it the fit is unstable on endoscope images (reference §8)
+  bool fix_k3 = true;          ///< without it the fit is unstable on endoscope images (docs/method.md §real-data)
   int min_views = 5;           ///< fewer views with the pattern → CalibrationError
   std::string camera_name = "camera";
 };

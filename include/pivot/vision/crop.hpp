@@ -1,8 +1,8 @@
 #pragma once
 /// @file
 /// The largest rectangle of a given aspect ratio inside the field-of-view circle (less a safety margin),
-/// clipped to the image (reference §3.6), and the intrinsics of the cropped and rescaled image.
-/// Unlike the authors' code (reference §3.7, §9.14) K′ is physically consistent: the principal point is
+/// clipped to the image (docs/method.md §crop), and the intrinsics of the cropped and rescaled image.
+/// Unlike the authors' code (docs/method.md §crop, §D14) K′ is physically consistent: the principal point is
 /// offset by the crop, and the focal lengths and principal point are scaled with the image, using
 /// cv::resize's pixel-centre convention  x′ = (x − x0 + 0.5)·s − 0.5.
 ///

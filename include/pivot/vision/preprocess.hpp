@@ -1,7 +1,7 @@
 #pragma once
 /// @file
 /// One call from a raw endoscope frame to the working image of the servo (paper §Processing Pipeline;
-/// reference §3): undistort → field-of-view circle (tracked, illumination fallback) → largest 4:3 rectangle
+/// docs/method.md §pipeline): undistort → field-of-view circle (tracked, illumination fallback) → largest 4:3 rectangle
 /// inside it → rescale to 320×240, with the matching intrinsics K′. Remap tables are computed once in the
 /// constructor; per frame only a reduced copy (for the circle) and the crop itself are remapped.
 ///

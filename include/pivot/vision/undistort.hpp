@@ -1,7 +1,7 @@
 #pragma once
 /// @file
 /// Undistortion with remap tables computed once per camera (never per frame; the authors called
-/// cv::undistort, which rebuilds them every frame — reference §3.2). Can remap only a region of the
+/// cv::undistort, which rebuilds them every frame — docs/method.md §pipeline). Can remap only a region of the
 /// output, so a crop costs only its own pixels.
 ///
 /// Usage:
