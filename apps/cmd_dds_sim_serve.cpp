@@ -18,6 +18,7 @@
 
 #include <atomic>
 #include <chrono>
+#include <stdexcept>
 #include <cmath>
 #include <csignal>
 #include <pthread.h>
@@ -165,8 +166,10 @@ int runSimServe(const SimServeOptions& o) {
   const double period = options.command_period_s;  // the FRI period (5 ms)
   // Start with the scope inserted through the trocar, settled.
   const Eigen::VectorXd q_start = simulation.configurationAboutTrocar(o.insertion_m);
-  if (!simulation.robot().commandJointPositions(q_start)) {
-    std::cerr << "pivot sim serve: the start configuration is outside the joint limits\n";
+  try {
+    simulation.placeArm(q_start);  // set-up, not a command: a real CommandGuard would refuse the jump
+  } catch (const std::invalid_argument& e) {
+    std::cerr << "pivot sim serve: the start configuration is refused: " << e.what() << "\n";
     return 2;
   }
   simulation.step(3.0);

@@ -53,8 +53,10 @@ TEST(Scenario, RepositionClockwiseConverges) {
 
 // Any serial arm: the 6-joint UR5e (square composite Jacobian, no null space) carrying the same tilt scope,
 // its world and start pose derived from its URDF, converges within the LBR's tolerances.
+// In the default (realistic) world, with the tolerances of the LBR's realistic run below.
 TEST(Scenario, AnyToAnyOnTheSixJointUr5e) {
   Options o = ciOptions();
+  o.conditions = "realistic";
   o.urdf_path = std::string(PIVOT_TEST_MODELS_DIR) + "/ur5e_storz.urdf";
   const Metrics m = run(Kind::AnyToAny, o);
   print(m);
@@ -62,10 +64,10 @@ TEST(Scenario, AnyToAnyOnTheSixJointUr5e) {
   ASSERT_FALSE(m.samples.empty());
   EXPECT_EQ(m.samples.front().q.size(), 6);
   EXPECT_GE(m.path_length, 2);
-  EXPECT_LT(m.rcm_max_mm, 1.0);
+  EXPECT_LT(m.rcm_max_mm, 3.0);
   EXPECT_GE(m.final_mpd_mean_px, 0.0);
   EXPECT_LT(m.final_mpd_mean_px, 1.5);
-  EXPECT_LT(m.tip_deviation_mm, 1.0);
+  EXPECT_LT(m.tip_deviation_mm, 3.0);
   EXPECT_EQ(m.limit_violations, 0);
 }
 

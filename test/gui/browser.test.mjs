@@ -33,7 +33,10 @@ const t0 = Date.now();
 const step = (text) => console.log(`[${((Date.now() - t0) / 1000).toFixed(1)} s] ${text}`);
 
 // ---- the server --------------------------------------------------------------------------------------
-const server = spawn(pivotBinary, ['gui', '--port', '0', '--token', token, '--graph', graphDir, '--web', webDir],
+// The page is what is tested here, not the world: the `ideal` world renders about twice as fast as the
+// default `realistic` one, so the camera-rate checks hold on a loaded 2-core CI machine.
+const server = spawn(pivotBinary, ['gui', '--port', '0', '--token', token, '--graph', graphDir, '--web', webDir,
+  '--conditions', 'ideal'],
   { stdio: ['ignore', 'pipe', 'pipe'] });
 let serverLog = '';
 server.stderr.on('data', (d) => { serverLog += d; });

@@ -29,7 +29,8 @@ class FakeRobot final : public runtime::RobotPort {
     limits_.position_lower = model.positionLower();
     limits_.position_upper = model.positionUpper();
     limits_.velocity = model.velocityLimit();
-    q_ = robot::startConfiguration(model, robot::tiltEndoscope());
+    q_ = robot::JointVector::Zero(model.nq());  // a chain without the scope (factory tests) starts at zero
+    if (model.findLink(robot::tiltEndoscope().link_optical)) q_ = robot::startConfiguration(model, robot::tiltEndoscope());
   }
   std::string name() const override { return "fake"; }
   int dof() const override { return model_.nq(); }
