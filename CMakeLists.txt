@@ -85,7 +85,7 @@ install(TARGETS ${pivot_exported} EXPORT pivotTargets
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR} LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
   INCLUDES DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
 install(EXPORT pivotTargets NAMESPACE pivot:: DESTINATION ${PIVOT_INSTALL_CMAKE_DIR})
-set(PIVOT_OPENCV_COMPONENTS "core imgproc imgcodecs calib3d features2d flann videoio")
+set(PIVOT_OPENCV_COMPONENTS "core imgproc imgcodecs calib3d features2d flann video videoio")
 set(PIVOT_BOOST_COMPONENTS "graph")
 if(TARGET pivot_sim)
   set(PIVOT_CONFIG_HAS_SIM TRUE)
