@@ -381,10 +381,7 @@ struct Runtime::Impl {
     sample.moving = moving;
     recorder.record(sample);
     std::lock_guard lock(observer_mutex);
-    if (observer) {
-      Telemetry* t = &tele;  // read under tele_mutex is not needed: this thread is the only writer
-      observer(*t);
-    }
+    if (observer) observer(tele);  // no tele_mutex: this thread is its only writer
   }
 
   // The loop: sleep (or advance the simulated world) to the next tick, tick. Stops when loop_stop is set,

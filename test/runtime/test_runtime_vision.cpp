@@ -20,7 +20,9 @@ TEST(Runtime, VisionWorkerTakesTheNewestFrameAndDropsTheRest) {
   EXPECT_LE(t.frames_seen, 61u);
   // One analysis per 0.1 s (plus the first), the other frames dropped — never queued.
   EXPECT_NEAR(static_cast<double>(t.frames_processed), 20.0, 1.0);
-  EXPECT_EQ(t.frames_processed + t.frames_dropped + (t.frames_seen - t.frames_processed - t.frames_dropped), t.frames_seen);
+  // Every new frame is either handed to the worker or dropped; at most one is in flight at the end.
+  EXPECT_LE(t.frames_processed + t.frames_dropped, t.frames_seen);
+  EXPECT_LE(t.frames_seen - (t.frames_processed + t.frames_dropped), 1u);
   EXPECT_GE(t.frames_dropped, 38u);
   // The result of a frame reaches the controller 0.1 s after it was handed over (≤ one frame after capture).
   EXPECT_GE(t.vision_latency_s, 0.1 - 1e-9);
