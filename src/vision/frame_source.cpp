@@ -4,6 +4,7 @@
 
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/videoio.hpp>
+#include <opencv2/videoio/registry.hpp>
 
 #include <cmath>
 #include <filesystem>
@@ -26,7 +27,10 @@ struct FrameSource::Impl {
     index = 0;
     if (video) {
       capture.release();
-      if (!capture.open(path) || !capture.isOpened()) throw FrameSourceError("cannot open video '" + path + "'");
+      // FFmpeg explicitly when OpenCV has it: with CAP_ANY an unreadable file falls through to GStreamer,
+      // whose plugin scan leaks (libusb) and prints pipeline errors for what is simply a bad file.
+      const int api = cv::videoio_registry::hasBackend(cv::CAP_FFMPEG) ? cv::CAP_FFMPEG : cv::CAP_ANY;
+      if (!capture.open(path, api) || !capture.isOpened()) throw FrameSourceError("cannot open video '" + path + "'");
       const double reported = capture.get(cv::CAP_PROP_FPS);
       if (std::isfinite(reported) && reported > 0.0 && reported < 1000.0) fps = reported;
       if (!capture.read(first) || first.empty()) throw FrameSourceError("video '" + path + "' has no readable frame");
