@@ -12,6 +12,7 @@
 
 #include <pivot/dds/peers.hpp>
 #include <pivot/sim/backend.hpp>
+#include <pivot/sim/conditions.hpp>
 #include <pivot/sim/simulation.hpp>
 
 #include <nlohmann/json.hpp>
@@ -48,6 +49,8 @@ struct SimServeOptions {
   double duration_s = 0.0;
   int domain = -1;
   bool json = false;
+  std::string conditions = "realistic";   ///< the simulated world (ideal, realistic, harsh or a YAML file)
+  std::vector<std::string> overrides;     ///< "section.field=value" condition overrides
 };
 
 double systemSeconds() {
@@ -79,6 +82,7 @@ struct WorldSnapshot {
   sim::PhantomPose phantom;
   std::array<sim::InstrumentPose, 2> instruments;
   double stamp_s = 0.0;
+  double time_s = 0.0;  ///< simulated capture time (breathing: the organs move with the patient's clock)
 };
 
 /// Renders snapshots in a Simulation of its own and publishes them (image + camera_info).
@@ -107,6 +111,9 @@ class FrameRenderer {
     wake_.notify_one();
   }
   std::uint64_t published() const { return published_; }
+  std::uint64_t withheld() const { return withheld_; }
+  /// Camera off (true): frames are still drawn but not published, as when the video signal is lost.
+  void pause(bool paused) { paused_ = paused; }
   std::uint64_t dropped() const { return dropped_; }
   double maxRenderSeconds() const { return max_render_s_; }
 
@@ -127,15 +134,17 @@ class FrameRenderer {
         pending_.reset();
       }
       const auto start = std::chrono::steady_clock::now();
-      // Move the arm there: at most the velocity limits per physics step, so step until it arrives.
-      renderer_.robot().commandJointPositions(snapshot.q);
-      for (int i = 0; i < 1000 && (renderer_.robot().readJointState().position - snapshot.q).cwiseAbs().maxCoeff() > 1e-12;
-           ++i) {
-        renderer_.step(0.01);
-      }
+      // The renderer's world at the capture time (breathing), its arm put where the snapshot's is: a
+      // placement, not a command (a CommandGuard would refuse the jump between two frames).
+      renderer_.advanceTo(snapshot.time_s);
+      renderer_.placeArm(snapshot.q);
       renderer_.setPhantomPose(snapshot.phantom);
       for (int k = 0; k < 2; ++k) renderer_.setInstrumentPose(k, snapshot.instruments[static_cast<std::size_t>(k)]);
       const cv::Mat image = renderer_.renderEndoscope();
+      if (paused_) {  // the camera cable pulled (scene control camera off): nothing on the topic
+        ++withheld_;
+        continue;
+      }
       images_.publishCameraInfo(camera_, snapshot.stamp_s);
       images_.publish(image, "bgr8", snapshot.stamp_s);
       ++published_;
@@ -151,7 +160,8 @@ class FrameRenderer {
   std::condition_variable wake_;
   std::optional<WorldSnapshot> pending_;
   bool stop_ = false;
-  std::atomic<std::uint64_t> published_{0}, dropped_{0};
+  std::atomic<std::uint64_t> published_{0}, dropped_{0}, withheld_{0};
+  std::atomic<bool> paused_{false};
   std::atomic<double> max_render_s_{0.0};
   std::thread thread_;
 };
@@ -162,6 +172,14 @@ int runSimServe(const SimServeOptions& o) {
   options.urdf_path = o.urdf;
   options.noise_seed = o.seed;
   options.endoscope_size_px = o.size_px;
+  try {
+    options.conditions = sim::loadConditions(o.conditions);
+    options.conditions.seed = o.seed;  // the conditions' draws follow the run's seed (as in the sim backend)
+    for (const std::string& assignment : o.overrides) sim::applyConditionOverride(options.conditions, assignment);
+  } catch (const sim::ConditionsError& e) {
+    std::cerr << "pivot sim serve: " << e.what() << "\n";
+    return 1;
+  }
   sim::Simulation simulation(options);
   const double period = options.command_period_s;  // the FRI period (5 ms)
   // Start with the scope inserted through the trocar, settled.
@@ -181,10 +199,12 @@ int runSimServe(const SimServeOptions& o) {
   dds::SimActServer scene_controls(domain);
   FrameRenderer renderer(simulation.options(), images);
   // Scene controls over DDS (WorldPort::act): the simulator's own forms, and the limit counts.
-  const auto act = [&simulation](const std::string& target, const std::string& action) {
+  const auto act = [&simulation, &renderer](const std::string& target, const std::string& action) {
     dds::SimActResult result;
     if (target == "sim" && action == "reset_limits") {
       simulation.resetLimitViolations();
+    } else if (target == "camera" && (action == "off" || action == "on")) {
+      renderer.pause(action == "off");
     } else if (!(target == "sim" && action == "limits")) {
       result.error = sim::actOn(simulation, target, action);
     }
@@ -238,6 +258,8 @@ int runSimServe(const SimServeOptions& o) {
       state.measured_joint_position[j] = joint.position[j];
       state.commanded_joint_position[j] = q_commanded[j];
       state.ipo_joint_position[j] = q_commanded[j];
+      // What the arm's torque sensors attribute to external forces (the trocar's wall force, noisy).
+      if (joint.external_torque.size() == 7) state.external_torque[j] = joint.external_torque[j];
     }
     arm.publishState(state);
     ++states;
@@ -247,7 +269,7 @@ int runSimServe(const SimServeOptions& o) {
     const auto tick = static_cast<std::int64_t>(std::floor((simulation.time() - sim_origin) / frame_period));
     if (tick != last_frame_tick) {
       last_frame_tick = tick;
-      renderer.submit({truth.q, truth.phantom, truth.instruments, state.stamp_s});
+      renderer.submit({truth.q, truth.phantom, truth.instruments, state.stamp_s, truth.time_s});
     }
     if (o.duration_s > 0.0 && k * period >= o.duration_s) break;
     const auto due = wall_start + std::chrono::duration_cast<std::chrono::steady_clock::duration>(
@@ -268,7 +290,8 @@ int runSimServe(const SimServeOptions& o) {
   }
   nlohmann::json summary{{"states_published", states},   {"commands_applied", commands},
                          {"commands_refused", refused},  {"frames_published", renderer.published()},
-                         {"frames_dropped", renderer.dropped()}, {"max_render_s", renderer.maxRenderSeconds()},
+                         {"frames_dropped", renderer.dropped()},
+                         {"frames_withheld", renderer.withheld()}, {"max_render_s", renderer.maxRenderSeconds()},
                          {"late_periods", late},         {"max_lateness_s", max_lateness_s},
                          {"schedule_slips", slips}, {"realtime_priority", realtime},
                          {"simulated_time_s", simulation.time() - sim_origin}};
@@ -293,6 +316,9 @@ const Command sim_serve_command{
       app.add_option("--seed", o->seed, "sensor-noise seed");
       app.add_option("--duration", o->duration_s, "stop after this many seconds (0: until SIGINT/SIGTERM)");
       app.add_option("--domain", o->domain, "DDS domain id (default: ROS_DOMAIN_ID or 0)");
+      app.add_option("--conditions", o->conditions, "the simulated world: ideal, realistic (default), harsh, or a conditions YAML file")
+          ->capture_default_str();
+      app.add_option("--set", o->overrides, "override one condition, e.g. --set patient.breathing_rate_per_min=15 (repeatable)");
       app.add_flag("--json", o->json, "print the summary (states, commands, frames, late periods) as JSON on exit");
       return [o] { return runSimServe(*o); };
     }};

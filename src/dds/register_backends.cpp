@@ -7,6 +7,7 @@
 #include <chrono>
 #include <cmath>
 #include <map>
+#include <sstream>
 #include <thread>
 #include <mutex>
 
@@ -202,6 +203,16 @@ Backends makeSimServeBackends(const BackendRequest& request, SimServeOptions opt
   if (!request.scope.empty()) options.extra_arguments.insert(options.extra_arguments.end(), {"--scope", request.scope});
   if (const auto seed = request.options.find("seed"); seed != request.options.end()) {
     options.extra_arguments.insert(options.extra_arguments.end(), {"--seed", seed->second});
+  }
+  // The world's conditions, as the in-process sim backend reads them (a name or file, ';'-separated overrides).
+  if (const auto c = request.options.find("conditions"); c != request.options.end()) {
+    options.extra_arguments.insert(options.extra_arguments.end(), {"--conditions", c->second});
+  }
+  if (const auto c = request.options.find("condition_overrides"); c != request.options.end()) {
+    std::istringstream in(c->second);
+    for (std::string assignment; std::getline(in, assignment, ';');) {
+      if (!assignment.empty()) options.extra_arguments.insert(options.extra_arguments.end(), {"--set", assignment});
+    }
   }
   auto process = std::make_shared<SimServeProcess>(options);
   const auto domain = sharedDomain(options.domain);

@@ -479,7 +479,11 @@ ControlCommand ServoSession::controlStep(const JointState& js) {
     case SessionState::Servoing: {
       const double since_frame = s.now - s.last_new_frame_time;
       const double since_valid = s.now - s.last_valid_homography_time;
-      if (since_frame > s.params.abort_after_s) {
+      // A silent camera also starves the homography, whose last valid time always lags the last frame's by
+      // the analysis latency: once it times out while frames have been missing past the hold bound, the
+      // cause is the image signal, and that is what the operator is told.
+      if (since_frame > s.params.abort_after_s ||
+          (since_valid > s.params.abort_after_s && since_frame > s.params.hold_after_s)) {
         s.enterState(SessionState::Aborted, Reason::FramesLost);
         return s.hold(js.position);
       }

@@ -22,4 +22,10 @@ if(TARGET pivot::sim)
   target_compile_definitions(test_dds_faults PRIVATE PIVOT_DDS_LOOPBACK_CONFIG="${PIVOT_DDS_LOOPBACK_CONFIG}"
     PIVOT_EXECUTABLE="$<TARGET_FILE:pivot>")
   add_dependencies(test_dds_faults pivot)
+  # pivot scenario --dds: the protocol with the simulator in a child process, over DDS only.
+  pivot_add_test(NAME test_dds_scenario SOURCES test_dds_scenario.cpp LIBS nlohmann_json::nlohmann_json
+    LABELS integration TIMEOUT 300)
+  target_compile_definitions(test_dds_scenario PRIVATE PIVOT_DDS_LOOPBACK_CONFIG="${PIVOT_DDS_LOOPBACK_CONFIG}"
+    PIVOT_EXECUTABLE="$<TARGET_FILE:pivot>")
+  add_dependencies(test_dds_scenario pivot)
 endif()

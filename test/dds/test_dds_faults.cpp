@@ -1,7 +1,8 @@
 // Faults over the wire, all three programs apart: `pivot sim-serve` (the robot process) and `pivot run`
 // (the runtime on lbr + ros2) in child processes, this test only on the bus (rt/pivot/status and the
 // request topics). Killing the robot process mid-run → RobotLost in the status; restarting it does not
-// clear the fault; the operator's clear_fault does.
+// clear the fault; the operator's clear_fault does. A camera topic that falls silent mid-servo (the
+// simulator's camera switched off on rt/pivot/sim/act) → the session's FramesLost watchdog aborts the servo.
 #include "dds_test_env.hpp"
 
 #include <pivot/dds/peers.hpp>
@@ -80,6 +81,38 @@ TEST_F(DdsFaults, KilledRobotProcessIsRobotLostAndARestartDoesNotResume) {
     cleared = waitFor([&] { return status.latest(s) && s.state != "fault"; }, 1.0);
   }
   EXPECT_TRUE(cleared) << s.state << " " << s.reason;
+}
+
+TEST_F(DdsFaults, SilentCameraTopicMidServoIsFramesLost) {
+  const int domain_id = test::testDomainId();
+  // The ideal world: this test is about the wire and the watchdog, not the servo's accuracy.
+  const SimServeOptions serve{.pivot_executable = PIVOT_EXECUTABLE, .domain = domain_id,
+                              .extra_arguments = {"--size", "240", "--conditions", "ideal"}};
+  SimServeProcess sim(serve);
+  RunProcess run({"--domain", std::to_string(domain_id), "--wait", "60"});
+  ASSERT_TRUE(run.started());
+  auto domain = std::make_shared<Domain>(domain_id);
+  StatusSubscriber status(domain);
+  RequestPublisher requests(domain);
+  SimActClient scene(domain);
+  ServoStatusSample s;
+  ASSERT_TRUE(waitFor([&] { return status.latest(s) && s.state == "idle" && s.reason.empty(); }, 90.0))
+      << "pivot run did not come up: " << s.state << " " << s.reason;
+  ASSERT_TRUE(waitFor([&] { return requests.matched(); }, 10.0));
+
+  requests.capture();  // view 0 here
+  ASSERT_TRUE(waitFor([&] { return status.latest(s) && s.current_vertex == 0; }, 10.0)) << s.state << " " << s.reason;
+  ASSERT_TRUE(scene.act("phantom", "cw").error.empty());  // the phantom turns 15° over 2 s (paper §clin_protocol_re)
+  std::this_thread::sleep_for(std::chrono::milliseconds(2500));
+  requests.execute(0);  // back to view 0
+  ASSERT_TRUE(waitFor([&] { return status.latest(s) && s.state == "servoing"; }, 10.0)) << s.state << " " << s.reason;
+
+  ASSERT_TRUE(scene.act("camera", "off").error.empty());  // the image topic falls silent
+  // abort_after_s (3 s) after the last frame; the status still flows (it is paced by the runtime then).
+  ASSERT_TRUE(waitFor([&] { return status.latest(s) && s.state != "servoing"; }, 8.0)) << s.state << " " << s.reason;
+  EXPECT_EQ(s.state, "aborted");
+  EXPECT_EQ(s.reason, "frames_lost");
+  ASSERT_TRUE(scene.act("camera", "on").error.empty());
 }
 
 }  // namespace

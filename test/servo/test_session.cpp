@@ -185,6 +185,22 @@ TEST(ServoSession, FrozenFrameAbortsAsFramesLost) {
   EXPECT_EQ(r.session.feedback().reason, Reason::FramesLost);
 }
 
+TEST(ServoSession, CameraFallingSilentAbortsAsFramesLostNotHomographyLost) {
+  // The last valid homography is older than the last frame (here by 0.1 s: one frame it could not match),
+  // so its timer runs out first; the cause is still the silent camera.
+  Rig r;
+  ASSERT_NO_FATAL_FAILURE(r.startServoToFirstView());
+  r.session.processFrame(r.frame(4, 0));
+  for (int k = 0; k < 20; ++k) r.tick();  // 0.1 s
+  const cv::Mat black(480, 480, CV_8UC3, cv::Scalar::all(0));
+  r.session.processFrame(Frame{black, r.t, ++r.sequence});
+  ControlCommand c;
+  for (int k = 0; k < 700; ++k) c = r.tick();  // 3.5 s without a frame
+  EXPECT_FALSE(c.moving);
+  EXPECT_EQ(r.session.feedback().state, SessionState::Aborted);
+  EXPECT_EQ(r.session.feedback().reason, Reason::FramesLost);
+}
+
 TEST(ServoSession, CancelStopsWithinOneControlPeriod) {
   Rig r;
   ASSERT_NO_FATAL_FAILURE(r.startServoToFirstView());
