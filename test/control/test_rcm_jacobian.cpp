@@ -119,7 +119,7 @@ TEST_P(RcmJacobianTest, CompositeJacobianStacksTaskAndRcmRows) {
   const CompositeJacobian J_cp1 = compositeJacobian(J_t, rcmJacobian(J_i_, J_ip1_, x_i(), x_ip1(), 1.0));
   Vector7d expected;
   expected << 2.0951, 1.9030, 1.4649, 0.4573, 0.2979, 0.1951, 0.1381;
-  const Eigen::JacobiSVD<Eigen::MatrixXd> svd(J_cp1, Eigen::ComputeFullU | Eigen::ComputeFullV);
+  const Eigen::JacobiSVD<CompositeJacobian> svd(J_cp1);  // singular values only
   EXPECT_LT((svd.singularValues() - expected).cwiseAbs().maxCoeff(), 1e-4) << svd.singularValues().transpose();
 }
 
@@ -139,27 +139,27 @@ TEST_P(RcmJacobianTest, LambdaFeedbackProjectsTheTrocarOntoTheShaft) {
 
 INSTANTIATE_TEST_SUITE_P(Arms, RcmJacobianTest, ::testing::Values("lbr", "ur5e"));
 
-using Matrix78d = Eigen::Matrix<double, 7, 8>;
-
+// The SVDs in this file are of the controller's own matrix types (CompositeJacobian, RcmJacobian and the
+// 4-row block): each JacobiSVD instantiation costs tens of seconds of compile time.
 TEST(DampedLeastSquares, MatchesTheClosedFormsAndThePseudoInverse) {
   std::mt19937_64 rng(5);  // fixed seed
   std::normal_distribution<double> normal;
   for (int trial = 0; trial < 50; ++trial) {
-    Matrix78d J;
+    CompositeJacobian J(7, 8);
     for (Eigen::Index k = 0; k < J.size(); ++k) J.data()[k] = normal(rng);
     Vector7d b;
     for (Eigen::Index k = 0; k < b.size(); ++k) b[k] = normal(rng);
-    const Eigen::JacobiSVD<Matrix78d> svd(J, Eigen::ComputeFullU | Eigen::ComputeFullV);
+    const Eigen::JacobiSVD<CompositeJacobian> svd(J, Eigen::ComputeFullU | Eigen::ComputeFullV);
     // μ > 0: J^# b = Jᵀ (J Jᵀ + μ² I)⁻¹ b.
     const double mu = 0.3;
-    Vector8d x;
+    UnknownVector x(8);
     dampedLeastSquaresSolve(svd, mu, b, x);
     const Vector7d y = (J * J.transpose() + mu * mu * Eigen::Matrix<double, 7, 7>::Identity()).ldlt().solve(b);
     EXPECT_LT((x - J.transpose() * y).norm(), 1e-10);
     // μ = 0: the Moore–Penrose pseudo-inverse (minimum-norm exact solution of a full-row-rank system).
     dampedLeastSquaresSolve(svd, 0.0, b, x);
     const Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> cod{Eigen::MatrixXd(J)};
-    EXPECT_LT((x - Vector8d(cod.solve(Eigen::VectorXd(b)))).norm(), 1e-10);
+    EXPECT_LT((Eigen::VectorXd(x) - cod.solve(Eigen::VectorXd(b))).norm(), 1e-10);
     EXPECT_LT((J * x - b).norm(), 1e-10);
   }
 }
