@@ -985,7 +985,11 @@ struct Simulation::Impl {
                                        .toRotationMatrix();
     Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
     T.linear() = R;
-    T.translation() = p_trocar + insertion * R.col(2);
+    // About the trocar as the model sees it (its tip at q_initial): solveCameraPose is inverse kinematics on
+    // the controller's model, so aiming it at the true port would put the true tip off the port by the
+    // arm's kinematic errors (1.5 mm in the realistic world); this way (0, 0, 0, 0) is q_initial exactly
+    // and the true scope passes through the true port as at the start. (Identical in the ideal world.)
+    T.translation() = T_world_camera0.translation() + insertion * R.col(2);
     return solveCameraPose(T, options.q_initial);
   }
 };

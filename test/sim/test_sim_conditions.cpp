@@ -330,6 +330,17 @@ TEST(SimConditions, WallForceIsStiffnessTimesDeviationAndTorqueIsJacobianTranspo
   EXPECT_GT(expected.norm(), 0.05);
 }
 
+TEST(SimConditions, PivotingAboutTheTrocarStartsWithTheTrueScopeInThePort) {
+  // configurationAboutTrocar is the model's inverse kinematics about the model's trocar: at (0, 0, 0, 0)
+  // it is the start configuration, where the true tip is the true port (aimed at the true port instead,
+  // the model's tip would land there and the true one 1.5 mm away).
+  Simulation sim(realisticWorld(1));
+  const double deviation_at_start = sim.groundTruth().rcm_deviation_m;
+  EXPECT_LT(deviation_at_start, 1e-9);
+  sim.placeArm(sim.configurationAboutTrocar(0.0));
+  EXPECT_LT(sim.groundTruth().rcm_deviation_m, 1e-6);
+}
+
 TEST(SimConditions, RealisticArmDeviatesFromTheModelAtTheTrocar) {
   // The controller's model puts the RCM at its FK tip; the true port is the true tip at the start:
   // realistic conditions give a true RCM deviation when the scope pivots about the model's point.
