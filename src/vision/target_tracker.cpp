@@ -34,6 +34,12 @@ bool TargetTracker::setTarget(const cv::Mat& target, const ViewFeatures& feature
   frames_ = detections_ = tracked_frames_ = 0;
   if (target.empty() || target.cols < 16 || target.rows < 16 || features.image_size != target.size()) return false;
   if (params_.refine_enabled && !aligner_.setTarget(target)) return false;
+  target_seeds_.clear();
+  if (params_.tracking_enabled && params_.refine_enabled && params_.seed_points > 0) {
+    cv::Mat grey;
+    if (!toGrey(target, grey)) return false;
+    cv::goodFeaturesToTrack(grey, target_seeds_, params_.seed_points, 0.01, params_.seed_min_distance_px);
+  }
   target_features_ = features;
   target_size_ = target.size();
   has_target_ = true;
@@ -43,7 +49,7 @@ bool TargetTracker::setTarget(const cv::Mat& target, const ViewFeatures& feature
 bool TargetTracker::setTarget(const cv::Mat& target) { return setTarget(target, estimator_.describe(target)); }
 
 void TargetTracker::reset() {
-  previous_grey_.release();
+  previous_pyramid_.clear();
   points_target_.clear();
   points_live_.clear();
   have_previous_ = false;
@@ -53,58 +59,66 @@ void TargetTracker::reset() {
   frames_since_detection_ = 0;
 }
 
-HomographyResult TargetTracker::detect(const cv::Mat& grey) {
+HomographyResult TargetTracker::detect(const cv::Mat& grey, Correspondences& inliers) {
   ++detections_;
-  frames_since_detection_ = 0;
   const ViewFeatures live = estimator_.describe(grey);
-  Correspondences inliers;
-  HomographyResult result = estimator_.estimate(target_features_, live, &inliers);
-  points_target_.clear();
-  points_live_.clear();
-  if (!result.ok()) return result;
-  points_target_ = std::move(inliers.target);
-  points_live_ = std::move(inliers.current);
-  points_at_detection_ = points_target_.size();
-  return result;
+  inliers.target.clear();
+  inliers.current.clear();
+  return estimator_.estimate(target_features_, live, &inliers);
 }
 
-HomographyResult TargetTracker::track(const cv::Mat& grey) {
+HomographyResult TargetTracker::track(const cv::Mat& grey, Correspondences& inliers) {
   HomographyResult result;
   result.status = HomographyStatus::TooFewMatches;
-  std::vector<cv::Point2f> forward, backward;
-  std::vector<unsigned char> status_f, status_b;
-  std::vector<float> err;
+  inliers.target.clear();
+  inliers.current.clear();
   const cv::Size window(params_.klt_window_px, params_.klt_window_px);
   const cv::TermCriteria criteria(cv::TermCriteria::COUNT | cv::TermCriteria::EPS, 20, 0.03);
-  cv::calcOpticalFlowPyrLK(previous_grey_, grey, points_live_, forward, status_f, err, window, params_.klt_levels, criteria);
-  cv::calcOpticalFlowPyrLK(grey, previous_grey_, forward, backward, status_b, err, window, params_.klt_levels, criteria);
+  // one pyramid per frame, kept for the next frame's backward pass
+  cv::buildOpticalFlowPyramid(grey, pyramid_, window, params_.klt_levels);
+  cv::calcOpticalFlowPyrLK(previous_pyramid_, pyramid_, points_live_, forward_, status_f_, err_, window,
+                           params_.klt_levels, criteria);
+  cv::calcOpticalFlowPyrLK(pyramid_, previous_pyramid_, forward_, backward_, status_b_, err_, window,
+                           params_.klt_levels, criteria);
   std::vector<cv::Point2f> p_target, p_live;
+  p_target.reserve(points_live_.size());
+  p_live.reserve(points_live_.size());
   for (std::size_t i = 0; i < points_live_.size(); ++i) {
-    if (!status_f[i] || !status_b[i]) continue;
-    if (cv::norm(backward[i] - points_live_[i]) > params_.klt_max_fb_px) continue;
-    const cv::Point2f q = forward[i];
+    if (!status_f_[i] || !status_b_[i]) continue;
+    if (cv::norm(backward_[i] - points_live_[i]) > params_.klt_max_fb_px) continue;
+    const cv::Point2f q = forward_[i];
     if (!(q.x >= 0 && q.y >= 0 && q.x < grey.cols && q.y < grey.rows)) continue;
     p_target.push_back(points_target_[i]);
     p_live.push_back(q);
   }
-  const auto survivors = static_cast<double>(p_target.size());
-  if (p_target.size() < static_cast<std::size_t>(std::max(4, params_.min_tracked)) ||
-      survivors < params_.min_tracked_fraction * static_cast<double>(points_at_detection_)) {
-    return result;
-  }
-  std::vector<unsigned char> inliers;
-  result = estimator_.estimateFromPoints(p_target, p_live, target_size_, &inliers);
+  if (p_target.size() < static_cast<std::size_t>(std::max(4, params_.min_tracked))) return result;
+  std::vector<unsigned char> mask;
+  result = estimator_.estimateFromPoints(p_target, p_live, target_size_, &mask);
   result.tracked = true;
   result.target_features = target_features_.descriptors.rows;
   if (!result.ok()) return result;
-  points_target_.clear();
-  points_live_.clear();
-  for (std::size_t i = 0; i < inliers.size(); ++i) {
-    if (!inliers[i]) continue;
-    points_target_.push_back(p_target[i]);
-    points_live_.push_back(p_live[i]);
+  for (std::size_t i = 0; i < mask.size(); ++i) {
+    if (!mask[i]) continue;
+    inliers.target.push_back(p_target[i]);
+    inliers.current.push_back(p_live[i]);
   }
   return result;
+}
+
+void TargetTracker::reseed(const Eigen::Matrix3d& G) {
+  points_target_.clear();
+  points_live_.clear();
+  const float margin = 2.0f;
+  const auto w = static_cast<float>(target_size_.width), h = static_cast<float>(target_size_.height);
+  for (const cv::Point2f& p : target_seeds_) {
+    const double z = G(2, 0) * p.x + G(2, 1) * p.y + G(2, 2);
+    if (!(z > 1e-9)) continue;
+    const auto x = static_cast<float>((G(0, 0) * p.x + G(0, 1) * p.y + G(0, 2)) / z);
+    const auto y = static_cast<float>((G(1, 0) * p.x + G(1, 1) * p.y + G(1, 2)) / z);
+    if (!(x >= margin && y >= margin && x < w - margin && y < h - margin)) continue;
+    points_target_.push_back(p);
+    points_live_.emplace_back(x, y);
+  }
 }
 
 void TargetTracker::finish(HomographyResult& result, const cv::Mat& live) {
@@ -141,15 +155,52 @@ HomographyResult TargetTracker::update(const cv::Mat& live) {
     ++frames_;
     ++previous_age_;
     ++frames_since_detection_;
+    // Track when there is a track; detect on schedule, when tracking failed or degraded, and after a failure.
+    // The estimate with more inliers is used: a failed scheduled detection never drops a healthy track
+    // (docs/method.md §target-tracking).
+    HomographyResult tracked_result;
+    Correspondences tracked_inliers;
     bool tracked = false;
-    if (params_.tracking_enabled && !force_detect_ && have_previous_ && !points_live_.empty() &&
-        frames_since_detection_ < params_.redetect_every) {
-      result = track(grey);
-      tracked = result.ok();
+    if (params_.tracking_enabled && !force_detect_ && have_previous_ && !points_live_.empty()) {
+      tracked_result = track(grey, tracked_inliers);
+      tracked = tracked_result.ok();
+    } else if (params_.tracking_enabled) {
+      cv::buildOpticalFlowPyramid(grey, pyramid_, cv::Size(params_.klt_window_px, params_.klt_window_px),
+                                  params_.klt_levels);
     }
-    if (!tracked) result = detect(grey);
+    const bool degraded = tracked && static_cast<double>(tracked_result.inliers) <
+                                         params_.min_tracked_fraction * static_cast<double>(points_at_detection_);
+    const bool scheduled = frames_since_detection_ >= params_.redetect_every;
+    bool detected = false;
+    Correspondences detected_inliers;
+    if (!tracked || degraded || scheduled) {
+      frames_since_detection_ = 0;
+      HomographyResult d = detect(grey, detected_inliers);
+      if (d.ok() && (!tracked || d.inliers >= tracked_result.inliers)) {
+        result = d;
+        detected = true;
+      } else if (tracked) {
+        result = tracked_result;
+        // detection could not do better: the track's current support is the new reference for "degraded"
+        points_at_detection_ = tracked_inliers.target.size();
+      } else {
+        result = d;
+      }
+    } else {
+      result = tracked_result;
+    }
     finish(result, live);
-    if (tracked && result.ok()) ++tracked_frames_;
+    Correspondences& kept = detected ? detected_inliers : tracked_inliers;
+    if (result.ok()) {
+      if (result.refined && !target_seeds_.empty()) {
+        reseed(result.G);  // drift-free: the refined G was aligned to the target itself
+      } else {
+        points_target_ = std::move(kept.target);
+        points_live_ = std::move(kept.current);
+      }
+      if (detected) points_at_detection_ = points_target_.size();
+      if (!detected) ++tracked_frames_;
+    }
 
     // consistency with the previous frame's accepted estimate (docs/method.md §target-tracking)
     if (result.ok()) {
@@ -174,8 +225,8 @@ HomographyResult TargetTracker::update(const cv::Mat& live) {
       force_detect_ = true;  // a failed or inconsistent frame: detect on the next one
       if (result.status != HomographyStatus::Inconsistent) have_candidate_ = false;
     }
-    previous_grey_ = grey;
-    have_previous_ = true;
+    std::swap(previous_pyramid_, pyramid_);
+    have_previous_ = params_.tracking_enabled;
   } catch (const cv::Exception&) {
     result = HomographyResult{};
     result.status = HomographyStatus::Degenerate;

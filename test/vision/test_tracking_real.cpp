@@ -230,39 +230,96 @@ TEST(HomographyVerification, WarpsWithOutlierClutter) {
   EXPECT_GE(accepted, 30);
 }
 
-TEST(TargetTracker, TracksTheSequenceAndAgreesWithDetectionOnEveryFrame) {
+/// The chain of refined consecutive estimates 0 → i of the sequence (each with many inliers): the reference
+/// for estimates between distant frames.
+std::vector<Eigen::Matrix3d> refinedChain(const std::vector<cv::Mat>& frames) {
+  const pv::HomographyEstimator estimator;
+  std::vector<Eigen::Matrix3d> chain(frames.size(), Eigen::Matrix3d::Identity());
+  for (std::size_t i = 1; i < frames.size(); ++i) {
+    pv::DirectAligner aligner;
+    EXPECT_TRUE(aligner.setTarget(frames[i - 1]));
+    const pv::HomographyResult h = estimator.estimate(estimator.describe(frames[i - 1]), estimator.describe(frames[i]));
+    EXPECT_TRUE(h.ok()) << i;
+    const pv::RefineResult r = aligner.refine(frames[i], h.G);
+    EXPECT_TRUE(r.ok()) << i << " " << pv::toString(r.status);
+    chain[i] = r.G * chain[i - 1];
+  }
+  return chain;
+}
+
+TEST(TargetTracker, TracksTheWholeSequenceAndAgreesWithDetectionAndTheRefinedChain) {
   PIVOT_REQUIRE_DATA(seq, "laparoscopy/sequence_240x320");
   std::vector<cv::Mat> frames;
   for (int i = 0; i < 20; ++i) frames.push_back(sequenceFrame(seq, i));
-  // a live stream: forwards and back (40 frames), target frame 0
+  const std::vector<Eigen::Matrix3d> chain = refinedChain(frames);
+  // a live stream: forwards and back, twice (76 frames), target frame 0. Every accepted estimate within
+  // 1 px of detection against the target where that succeeds, and within 5 px (the verification bound,
+  // the chain drifts by a few px over 19 steps) of the refined chain everywhere.
   std::vector<int> order;
-  for (int i = 1; i < 20; ++i) order.push_back(i);
-  for (int i = 18; i >= 0; --i) order.push_back(i);
+  for (int pass = 0; pass < 2; ++pass) {
+    for (int i = 1; i < 20; ++i) order.push_back(i);
+    for (int i = 18; i >= 0; --i) order.push_back(i);
+  }
   pv::TargetTracker tracker;
   pv::TrackerParams every_frame;
   every_frame.tracking_enabled = false;
   pv::TargetTracker detector(every_frame);
   ASSERT_TRUE(tracker.setTarget(frames[0]));
   ASSERT_TRUE(detector.setTarget(frames[0]));
-  int ok = 0;
-  double worst = 0.0;
+  int ok = 0, detector_ok = 0;
+  double worst_detected = 0.0, worst_chain = 0.0;
   for (const int i : order) {
     const pv::HomographyResult t = tracker.update(frames[static_cast<std::size_t>(i)]);
     const pv::HomographyResult d = detector.update(frames[static_cast<std::size_t>(i)]);
+    detector_ok += d.ok();
     if (!t.ok()) continue;
     ++ok;
     EXPECT_TRUE(t.refined);
+    const Eigen::Matrix3d reference = chain[static_cast<std::size_t>(i)] / chain[static_cast<std::size_t>(i)](2, 2);
+    const double e_chain = pv::cornerDistance(t.G, reference, frames[0].size());
+    worst_chain = std::max(worst_chain, e_chain);
+    EXPECT_LT(e_chain, 5.0) << "frame " << i << (t.tracked ? " tracked" : " detected");
     if (d.ok()) {
       const double e = pv::cornerDistance(t.G, d.G, frames[0].size());
-      worst = std::max(worst, e);
+      worst_detected = std::max(worst_detected, e);
       EXPECT_LT(e, 1.0) << "frame " << i << (t.tracked ? " tracked" : " detected");
     }
   }
-  std::printf("sequence as a live stream: %d/%zu ok, %d detections, %d tracked; worst tracked vs detected %.3f px\n",
-              ok, order.size(), tracker.detections(), tracker.trackedFrames(), worst);
-  EXPECT_GE(ok, 30);
-  EXPECT_GT(tracker.trackedFrames(), 15);
-  EXPECT_LT(tracker.detections(), static_cast<int>(order.size()) / 2);
+  std::printf("sequence as a live stream: %d/%zu ok (detection alone: %d), %d detections, %d tracked; worst vs "
+              "detected %.3f px, vs the refined chain %.3f px\n",
+              ok, order.size(), detector_ok, tracker.detections(), tracker.trackedFrames(), worst_detected, worst_chain);
+  EXPECT_EQ(ok, static_cast<int>(order.size()));
+  EXPECT_GT(tracker.trackedFrames(), static_cast<int>(order.size()) * 3 / 4);
+  EXPECT_LE(tracker.detections(), static_cast<int>(order.size()) / 10);
+}
+
+TEST(TargetTracker, AFailedScheduledDetectionKeepsAHealthyTrack) {
+  // With a feature cap of 60, detection against frame 0 fails on the distant frames of the sequence while
+  // the points tracked since frame 0 still verify: the tracker stays ok there (detections every 5 frames).
+  PIVOT_REQUIRE_DATA(seq, "laparoscopy/sequence_240x320");
+  std::vector<cv::Mat> frames;
+  for (int i = 0; i < 20; ++i) frames.push_back(sequenceFrame(seq, i));
+  pv::TrackerParams params;
+  params.homography.max_features = 60;
+  params.min_tracked = 15;
+  params.redetect_every = 5;
+  pv::TrackerParams every_frame = params;
+  every_frame.tracking_enabled = false;
+  pv::TargetTracker tracker(params), detector(every_frame);
+  ASSERT_TRUE(tracker.setTarget(frames[0]));
+  ASSERT_TRUE(detector.setTarget(frames[0]));
+  int tracker_ok = 0, detector_ok = 0;
+  for (std::size_t i = 1; i < frames.size(); ++i) {
+    const pv::HomographyResult t = tracker.update(frames[i]);
+    const pv::HomographyResult d = detector.update(frames[i]);
+    tracker_ok += t.ok();
+    detector_ok += d.ok();
+    if (std::getenv("PIVOT_VERBOSE")) std::printf("%zu tracker %s %d, detector %s %d\n", i, pv::toString(t.status), t.inliers, pv::toString(d.status), d.inliers);
+  }
+  std::printf("cap 60: tracker %d/19 ok (%d detections), detection alone %d/19\n", tracker_ok, tracker.detections(), detector_ok);
+  EXPECT_LT(detector_ok, 19);
+  EXPECT_EQ(tracker_ok, 19);
+  EXPECT_GE(tracker.detections(), 4);
 }
 
 TEST(TargetTracker, RejectsAJumpInconsistentWithThePreviousFrame) {

@@ -45,6 +45,11 @@ struct TrackerParams {
   int redetect_every = 15;           ///< frames between detections while tracking holds
   int min_tracked = 25;              ///< fewer points surviving tracking → detect instead
   double min_tracked_fraction = 0.5; ///< fewer than this of the points tracked since the detection → detect
+  /// After a refined estimate the tracked points are re-seeded: up to this many corners of the target
+  /// (Shi–Tomasi, at least seed_min_distance_px apart) mapped by the refined G into the live frame. 0: keep
+  /// tracking the inliers of the last detection (they decay and drift).
+  int seed_points = 300;
+  double seed_min_distance_px = 8.0;
   int klt_window_px = 21;
   int klt_levels = 3;
   double klt_max_fb_px = 1.0;        ///< forward–backward disagreement above this drops the point
@@ -75,19 +80,24 @@ class TargetTracker {
   int trackedFrames() const { return tracked_frames_; }
 
  private:
-  HomographyResult detect(const cv::Mat& grey);
-  HomographyResult track(const cv::Mat& grey);
+  HomographyResult detect(const cv::Mat& grey, Correspondences& inliers);
+  HomographyResult track(const cv::Mat& grey, Correspondences& inliers);
   void finish(HomographyResult& result, const cv::Mat& live);
+  void reseed(const Eigen::Matrix3d& G);
 
   TrackerParams params_;
   HomographyEstimator estimator_;
   DirectAligner aligner_;
   ViewFeatures target_features_;
+  std::vector<cv::Point2f> target_seeds_;  // corners of the target, re-seeded through the refined G
   cv::Size target_size_;
   bool has_target_ = false;
 
   // live history
-  cv::Mat previous_grey_;
+  std::vector<cv::Mat> pyramid_, previous_pyramid_;  // KLT pyramids of this and the previous frame
+  std::vector<cv::Point2f> forward_, backward_;       // KLT scratch, reused
+  std::vector<unsigned char> status_f_, status_b_;
+  std::vector<float> err_;
   std::vector<cv::Point2f> points_target_, points_live_;  // correspondences carried by tracking
   std::size_t points_at_detection_ = 0;
   int frames_since_detection_ = 0;
