@@ -1,6 +1,7 @@
-// Per-frame vision pipeline on a synthetic 1000×1000 tilt-scope frame (docs/method.md §cameras): undistort, circle,
-// crop, rescale, features, match against a cached target, robust homography, MPD — whole and per stage,
-// SIFT and ORB, on one core.
+// Per-frame vision pipeline on 1000×1000 tilt-scope frames made from the shared real images (docs/method.md
+// §cameras, §target-tracking): undistort, circle, crop, rescale, features, match against a cached target, robust
+// homography, MPD, tracking, direct refinement — whole and per stage, SIFT and ORB, on one core.
+// BM_RealSequenceVsBaseline: the servo's pipeline against the paper's per-frame pipeline in the same process.
 #include <pivot/vision/crop.hpp>
 #include <pivot/vision/fov_circle.hpp>
 #include <pivot/vision/homography.hpp>
@@ -15,6 +16,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include <cstdlib>
+#include <ctime>
 #include <filesystem>
 #include <iostream>
 #include <memory>
@@ -282,6 +284,7 @@ void BM_RealSequence(benchmark::State& state) {
   params.homography.max_features = static_cast<int>(state.range(3));
   params.tracking_enabled = tracking;
   params.refine_enabled = refine;
+  params.seed_points = static_cast<int>(state.range(4));
   pv::TargetTracker tracker(params);
   tracker.setTarget(frame.image.clone());
   std::size_t i = 0;
@@ -297,16 +300,84 @@ void BM_RealSequence(benchmark::State& state) {
   state.counters["detections"] = tracker.detections();
   state.counters["tracked"] = tracker.trackedFrames();
   state.SetLabel(std::string(pv::toString(detector)) + (tracking ? " tracking" : " detect-every-frame") +
-                 (refine ? " +refine" : "") + " cap " + std::to_string(state.range(3)));
+                 (refine ? " +refine" : "") + " cap " + std::to_string(state.range(3)) +
+                 (tracking ? " seeds " + std::to_string(state.range(4)) : ""));
 }
+constexpr int kSift = static_cast<int>(pv::Detector::Sift), kOrb = static_cast<int>(pv::Detector::Orb);
+// {detector, tracking, refine, feature cap, re-seeded points (0: track the last detection's inliers)}
 BENCHMARK(BM_RealSequence)
-    ->Args({static_cast<int>(pv::Detector::Sift), 0, 0, 500})
-    ->Args({static_cast<int>(pv::Detector::Sift), 0, 1, 500})
-    ->Args({static_cast<int>(pv::Detector::Sift), 1, 1, 500})
-    ->Args({static_cast<int>(pv::Detector::Sift), 1, 1, 1000})
-    ->Args({static_cast<int>(pv::Detector::Orb), 0, 0, 500})
-    ->Args({static_cast<int>(pv::Detector::Orb), 1, 1, 500})
+    ->Args({kSift, 0, 0, 500, 0})
+    ->Args({kSift, 0, 1, 500, 0})
+    ->Args({kSift, 1, 1, 500, 0})
+    ->Args({kSift, 1, 1, 250, 300})
+    ->Args({kSift, 1, 1, 500, 300})
+    ->Args({kSift, 1, 1, 1000, 300})
+    ->Args({kOrb, 0, 0, 500, 0})
+    ->Args({kOrb, 1, 1, 500, 300})
     ->Unit(benchmark::kMillisecond);
+
+double threadCpuMs() {
+  timespec t{};
+  clock_gettime(CLOCK_THREAD_CPUTIME_ID, &t);
+  return 1e3 * static_cast<double>(t.tv_sec) + 1e-6 * static_cast<double>(t.tv_nsec);
+}
+
+/// The same real frames through the paper's per-frame pipeline (SIFT features matched to the target on
+/// every frame, no refinement: the baseline) and through the servo's (TargetTracker: tracking, scheduled
+/// detection, direct refinement), alternating frame by frame in one process; CPU time of this thread per
+/// frame and stage: preprocess, tracker frames that only tracked, frames that detected, and the ratio.
+void BM_RealSequenceVsBaseline(benchmark::State& state) {
+  const Sequence& s = sequence();
+  if (!s.ok) return state.SkipWithError("sequence not found");
+  Fixture& f = fixture();
+  pv::Preprocessor pre(f.camera);
+  pv::ProcessedFrame frame;
+  if (pre.process(s.raw.front(), frame) != pv::PreprocessStatus::Ok) return state.SkipWithError("target preprocess");
+  const cv::Mat target = frame.image.clone();
+  pv::TrackerParams baseline_params;
+  baseline_params.tracking_enabled = false;
+  baseline_params.refine_enabled = false;
+  pv::TargetTracker baseline(baseline_params), tracker;
+  baseline.setTarget(target);
+  tracker.setTarget(target);
+  std::size_t i = 0;
+  double pre_ms = 0, baseline_ms = 0, tracked_ms = 0, detected_ms = 0;
+  int n = 0, tracked_n = 0, detected_n = 0, ok = 0, baseline_ok = 0;
+  for (auto _ : state) {
+    const cv::Mat& raw = s.raw[i++ % s.raw.size()];
+    const double t0 = threadCpuMs();
+    if (pre.process(raw, frame) != pv::PreprocessStatus::Ok) return state.SkipWithError("preprocess");
+    const double t1 = threadCpuMs();
+    baseline_ok += baseline.update(frame.image).ok();
+    const double t2 = threadCpuMs();
+    const int detections = tracker.detections();
+    ok += tracker.update(frame.image).ok();
+    const double t3 = threadCpuMs();
+    pre_ms += t1 - t0;
+    baseline_ms += t2 - t1;
+    if (tracker.detections() != detections) {
+      detected_ms += t3 - t2;
+      ++detected_n;
+    } else {
+      tracked_ms += t3 - t2;
+      ++tracked_n;
+    }
+    ++n;
+  }
+  if (n == 0) return;
+  const double tracker_ms = (tracked_ms + detected_ms) / n;
+  state.counters["preprocess_ms"] = pre_ms / n;
+  state.counters["baseline_ms"] = baseline_ms / n + pre_ms / n;
+  state.counters["servo_ms"] = tracker_ms + pre_ms / n;
+  state.counters["tracked_frame_ms"] = tracked_n ? tracked_ms / tracked_n : 0.0;
+  state.counters["detect_frame_ms"] = detected_n ? detected_ms / detected_n : 0.0;
+  state.counters["detect_fraction"] = static_cast<double>(detected_n) / n;
+  state.counters["speedup"] = (baseline_ms / n + pre_ms / n) / (tracker_ms + pre_ms / n);
+  state.counters["ok"] = static_cast<double>(ok) / n;
+  state.counters["baseline_ok"] = static_cast<double>(baseline_ok) / n;
+  state.SetLabel("per 1000x1000 frame, CPU ms (whole = preprocess + tracker)");
+}
+BENCHMARK(BM_RealSequenceVsBaseline)->Unit(benchmark::kMillisecond)->Iterations(228);
 
 }  // namespace
 

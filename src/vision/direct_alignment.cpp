@@ -163,6 +163,8 @@ RefineResult DirectAligner::refine(const cv::Mat& live, const Eigen::Matrix3d& G
       weight.assign(n, 1.0f);
       value.resize(n);
       std::vector<char> valid(n, 0);
+      Eigen::Matrix<double, Eigen::Dynamic, 8> A(static_cast<Eigen::Index>(n), 8);  // √w · sd rows
+      Eigen::VectorXd rw(static_cast<Eigen::Index>(n));                           // √w · r
       double gain = 1.0, bias = 0.0;
       const float xmax = static_cast<float>(img.cols - 2), ymax = static_cast<float>(img.rows - 2);
       for (int it = 0; it < params_.max_iterations; ++it) {
@@ -207,10 +209,7 @@ RefineResult DirectAligner::refine(const cv::Mat& live, const Eigen::Matrix3d& G
         }
         const double sigma = std::max(0.5, 1.4826 * median(abs_dev));
         const double c = params_.tukey_c * sigma;
-        Eigen::Matrix<double, 8, 8> H = Eigen::Matrix<double, 8, 8>::Zero();
-        Eigen::Matrix<double, 8, 1> b = Eigen::Matrix<double, 8, 1>::Zero();
-        Eigen::Matrix<float, 8, 8> Hf = Eigen::Matrix<float, 8, 8>::Zero();
-        Eigen::Matrix<float, 8, 1> bf = Eigen::Matrix<float, 8, 1>::Zero();
+        // Gauss–Newton normal equations H = Σ w sdᵀ sd, b = Σ w r sdᵀ as one product of the weighted rows
         int inliers = 0;
         double wrr = 0.0, wsum = 0.0;
         for (std::size_t i = 0; i < n; ++i) {
@@ -223,21 +222,19 @@ RefineResult DirectAligner::refine(const cv::Mat& live, const Eigen::Matrix3d& G
           const float w = std::abs(q) < 1.0 ? static_cast<float>((1 - q * q) * (1 - q * q)) : 0.0f;
           weight[i] = w;
           if (w <= 0.0f) continue;
+          const double sqrt_w = std::sqrt(static_cast<double>(w));
+          A.row(inliers) = sqrt_w * L.sd[i].cast<double>().transpose();
+          rw(inliers) = sqrt_w * r;
           ++inliers;
           wrr += w * r * r;
           wsum += w;
-          Hf.selfadjointView<Eigen::Lower>().rankUpdate(L.sd[i], w);
-          bf += (w * residual[i]) * L.sd[i];
-          if ((i & 1023) == 1023) {  // accumulate in double every so often (float sums lose digits)
-            H += Hf.cast<double>();
-            b += bf.cast<double>();
-            Hf.setZero();
-            bf.setZero();
-          }
         }
-        H += Hf.cast<double>();
-        b += bf.cast<double>();
+        const auto A_used = A.topRows(inliers);
+        Eigen::Matrix<double, 8, 8> H;
+        H.setZero();
+        H.selfadjointView<Eigen::Lower>().rankUpdate(A_used.transpose());
         H = H.selfadjointView<Eigen::Lower>();
+        const Eigen::Matrix<double, 8, 1> b = A_used.transpose() * rw.head(inliers);
         if (li == n_levels - 1) {
           result.inlier_fraction = static_cast<double>(inliers) / static_cast<double>(n_valid);
           result.rms_residual = wsum > 0 ? std::sqrt(wrr / wsum) : 0.0;

@@ -374,8 +374,13 @@ CircleDetection detectCircleRim(const cv::Mat& image, const CircleParams& params
                                           points[static_cast<std::size_t>(c)]);
         if (!f.ok || f.r < 4.0 || f.r > max_radius) continue;
         const double tol = std::max(0.75, params.inlier_fraction * f.r);
+        // |ρ − r| < tol as a band of squared distances (no square root in the innermost loop)
+        const double lo = std::max(0.0, f.r - tol), lo2 = lo * lo, hi2 = (f.r + tol) * (f.r + tol);
         std::size_t count = 0;
-        for (const auto& p : points) count += std::abs(std::hypot(p.x - f.cx, p.y - f.cy) - f.r) < tol;
+        for (const auto& p : points) {
+          const double dx = p.x - f.cx, dy = p.y - f.cy, rho2 = dx * dx + dy * dy;
+          count += rho2 > lo2 && rho2 < hi2;
+        }
         if (count > best_count) {
           best_count = count;
           best = f;

@@ -25,8 +25,20 @@ bool toGrey(const cv::Mat& image, cv::Mat& grey) {
 
 }  // namespace
 
+namespace {
+
+/// Tracked correspondences are nearly all inliers: plain RANSAC stops after a few samples where MAGSAC++
+/// scores every point at every iteration; the verification checks are the same.
+HomographyParams trackedFitParams(HomographyParams params) {
+  params.use_magsac = false;
+  return params;
+}
+
+}  // namespace
+
 TargetTracker::TargetTracker(const TrackerParams& params)
-    : params_(params), estimator_(params.homography), aligner_(params.refine) {}
+    : params_(params), estimator_(params.homography), tracked_estimator_(trackedFitParams(params.homography)),
+      aligner_(params.refine) {}
 
 bool TargetTracker::setTarget(const cv::Mat& target, const ViewFeatures& features) {
   has_target_ = false;
@@ -93,7 +105,7 @@ HomographyResult TargetTracker::track(const cv::Mat& grey, Correspondences& inli
   }
   if (p_target.size() < static_cast<std::size_t>(std::max(4, params_.min_tracked))) return result;
   std::vector<unsigned char> mask;
-  result = estimator_.estimateFromPoints(p_target, p_live, target_size_, &mask);
+  result = tracked_estimator_.estimateFromPoints(p_target, p_live, target_size_, &mask);
   result.tracked = true;
   result.target_features = target_features_.descriptors.rows;
   if (!result.ok()) return result;

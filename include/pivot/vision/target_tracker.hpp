@@ -87,6 +87,7 @@ class TargetTracker {
 
   TrackerParams params_;
   HomographyEstimator estimator_;
+  HomographyEstimator tracked_estimator_;  // RANSAC instead of MAGSAC++ (nearly all tracked points are inliers)
   DirectAligner aligner_;
   ViewFeatures target_features_;
   std::vector<cv::Point2f> target_seeds_;  // corners of the target, re-seeded through the refined G
