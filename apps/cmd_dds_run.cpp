@@ -1,7 +1,8 @@
-// `pivot run`: the runtime on a real (or DDS-served) arm and camera. The robot and camera backends are
-// DDS names (lbr[:NS], ros2-control[:NS], ros2[:TOPIC]); pivot publishes its status on rt/pivot/status at
-// the camera rate and takes capture / execute / stop / clear_fault requests on rt/pivot/* (README,
-// "pivot on the bus").
+// `pivot run`: the runtime on a real (or DDS-served) arm and camera. The robot backends are DDS names
+// (lbr[:NS], ros2-control[:NS]) or the simulator (sim, on the wall clock); the camera a ROS 2 image topic
+// (ros2[:TOPIC]), a recording (video:FILE) or a capture device (v4l2:/dev/videoN), the last two with
+// --camera-info. pivot publishes its status on rt/pivot/status at the camera rate and takes capture /
+// execute / stop / clear_fault requests on rt/pivot/* (README, "pivot on the bus").
 #include "command.hpp"
 #if PIVOT_HAVE_GUI
 #include "gui/http_server.hpp"
@@ -14,6 +15,12 @@
 #include <pivot/dds/robot_backends.hpp>
 #include <pivot/robot/endoscope.hpp>
 #include <pivot/runtime/runtime.hpp>
+#if PIVOT_HAVE_SIM
+#include <pivot/sim/backend.hpp>
+#endif
+#if PIVOT_HAVE_VIDEO
+#include <pivot/video/backend.hpp>
+#endif
 
 #include <nlohmann/json.hpp>
 
@@ -35,6 +42,7 @@ extern "C" void onRunStopSignal(int) { g_run_stop = true; }
 struct RunOptions {
   std::string robot = "lbr";
   std::string camera = "ros2:/endoscope/image_raw";
+  std::string camera_info;  ///< calibration of video:/v4l2: frames (ROS camera_info YAML)
   std::string urdf;
   std::string scope = "tilt";
   std::string graph_dir;
@@ -61,6 +69,13 @@ int runRun(const RunOptions& o) {
   request.scope = o.scope;
   if (o.domain >= 0) request.options["domain"] = std::to_string(o.domain);
   request.options["wait_s"] = std::to_string(o.wait_s);
+  const std::string camera_scheme = runtime::splitBackendName(o.camera).first;
+  if ((camera_scheme == "video" || camera_scheme == "v4l2") && o.camera_info.empty()) {
+    std::cerr << "pivot run: --camera " << o.camera << " needs --camera-info YAML (the calibration of its frames)\n";
+    return 2;
+  }
+  if (!o.camera_info.empty()) request.options["camera_info"] = o.camera_info;
+  if (runtime::splitBackendName(o.robot).first == "sim") request.options["realtime"] = "1";  // wall clock, as the camera
   say("waiting for the first joint state of " + o.robot + " and the first frame of " + o.camera + " (at most " +
       std::to_string(o.wait_s) + " s each)");
   int domain_id = 0;
@@ -103,6 +118,12 @@ int runRun(const RunOptions& o) {
     } else {
       runtime::BackendFactory factory;
       dds::registerBackends(factory);
+#if PIVOT_HAVE_SIM
+      sim::registerBackends(factory);
+#endif
+#if PIVOT_HAVE_VIDEO
+      video::registerBackends(factory);
+#endif
       runtime::RuntimeOptions runtime_options;
       runtime_options.realtime_priority = true;
       own_runtime = std::make_unique<runtime::Runtime>(model, scope, factory.make(request), servo::SessionParams{},
@@ -222,8 +243,11 @@ const Command run_command{
     "run", "Run the servo on a DDS robot and camera (lbr_fri_ros2_stack / ros2_control and a ROS 2 image topic)",
     [](CLI::App& app) -> RunFunction {
       auto o = std::make_shared<RunOptions>();
-      app.add_option("--robot", o->robot, "robot backend: lbr[:NS] or ros2-control[:NS]")->capture_default_str();
-      app.add_option("--camera", o->camera, "camera backend: ros2[:TOPIC]")->capture_default_str();
+      app.add_option("--robot", o->robot, "robot backend: lbr[:NS], ros2-control[:NS] or sim (the simulator on the wall clock)")
+          ->capture_default_str();
+      app.add_option("--camera", o->camera, "camera backend: ros2[:TOPIC], video:FILE (a recording, folder or glob) or v4l2:/dev/videoN")
+          ->capture_default_str();
+      app.add_option("--camera-info", o->camera_info, "calibration of the video:/v4l2: camera's frames (ROS camera_info YAML)");
       app.add_option("--urdf", o->urdf, "robot description (URDF); default: pivot's LBR Med 7 + Storz scopes");
       app.add_option("--scope", o->scope, "endoscope")->check(CLI::IsMember({"tilt", "straight"}));
       app.add_option("--graph", o->graph_dir, "view-graph folder: loaded at start if present, saved on exit");

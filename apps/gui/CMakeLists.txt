@@ -25,6 +25,11 @@ if(TARGET pivot::dds)
   target_link_libraries(pivot_gui PRIVATE pivot::dds)
   target_compile_definitions(pivot_gui PRIVATE PIVOT_GUI_HAVE_DDS=1)
 endif()
+# … and recordings / capture devices as the camera (video:FILE, v4l2:DEV).
+if(TARGET pivot::video)
+  target_link_libraries(pivot_gui PRIVATE pivot::video)
+  target_compile_definitions(pivot_gui PRIVATE PIVOT_GUI_HAVE_VIDEO=1)
+endif()
 
 # The page and the npm files it loads (only the dist files of the packages it uses, never node_modules).
 install(FILES ${PROJECT_SOURCE_DIR}/web/index.html ${PROJECT_SOURCE_DIR}/web/app.js ${PROJECT_SOURCE_DIR}/web/style.css

@@ -7,6 +7,9 @@
 #include <pivot/dds/backends.hpp>
 #endif
 #include <pivot/sim/backend.hpp>
+#if PIVOT_GUI_HAVE_VIDEO
+#include <pivot/video/backend.hpp>
+#endif
 
 #include <opencv2/imgcodecs.hpp>
 
@@ -86,6 +89,9 @@ LiveSystem::LiveSystem(LiveOptions options) : options_(std::move(options)) {
   sim::registerBackends(factory);
 #if PIVOT_GUI_HAVE_DDS
   dds::registerBackends(factory);
+#endif
+#if PIVOT_GUI_HAVE_VIDEO
+  video::registerBackends(factory);
 #endif
   runtime::BackendRequest request;
   request.robot = options_.robot;
