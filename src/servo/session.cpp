@@ -152,7 +152,8 @@ struct ServoSession::Impl {
   bool have_frame_sequence = false;
   int confirm_count = 0;
   double confirm_sum = 0.0, confirm_sum_sq = 0.0;
-  std::pair<double, double> final_mpd{-1.0, 0.0};
+  double confirm_paper_sum = 0.0, confirm_paper_sum_sq = 0.0;
+  std::pair<double, double> final_mpd{-1.0, 0.0}, final_paper_mpd{-1.0, 0.0};
 
   // Manual teleoperation.
   Vector6d manual_twist = Vector6d::Zero();
@@ -175,6 +176,7 @@ struct ServoSession::Impl {
     filter.clear();
     reset_task_pending = true;
     confirm_count = 0;
+    confirm_sum = confirm_sum_sq = confirm_paper_sum = confirm_paper_sum_sq = 0.0;  // with the count
     if (s != SessionState::Manual) manual_twist.setZero();
   }
 
@@ -308,6 +310,7 @@ Response ServoSession::execute(int target) {
   s.last_new_frame_time = s.now;
   s.refused_since = -1.0;
   s.final_mpd = {-1.0, 0.0};
+  s.final_paper_mpd = {-1.0, 0.0};
   return {true, Reason::None, target};
 }
 
@@ -385,6 +388,7 @@ FrameAnalysis ServoSession::analyseFrame(const Frame& frame) {
             control::homographyTaskError(h.G, K, K_target, e_t) == control::TaskStatus::Ok && e_t.allFinite();
   a.inliers = a.processed_ok ? h.inliers : 0;
   a.mpd_px = h.servo_mpd_px;  // the servo's MPD: refined G over the grid (docs/method.md §mpd)
+  a.paper_mpd_px = h.ok() ? h.mpd_px : -1.0;  // the paper's, reported
   a.task_error = e_t;
   return a;
 }
@@ -420,14 +424,19 @@ void ServoSession::applyAnalysis(const FrameAnalysis& a) {
     ++s.confirm_count;
     s.confirm_sum += a.mpd_px;
     s.confirm_sum_sq += a.mpd_px * a.mpd_px;
+    s.confirm_paper_sum += a.paper_mpd_px;
+    s.confirm_paper_sum_sq += a.paper_mpd_px * a.paper_mpd_px;
   } else {
     s.confirm_count = 0;
     s.confirm_sum = s.confirm_sum_sq = 0.0;
+    s.confirm_paper_sum = s.confirm_paper_sum_sq = 0.0;
   }
   if (s.confirm_count >= s.params.final_confirm_frames) {
     const double n = s.confirm_count;
     const double mean = s.confirm_sum / n;
     s.final_mpd = {mean, std::sqrt(std::max(0.0, s.confirm_sum_sq / n - mean * mean))};
+    const double paper_mean = s.confirm_paper_sum / n;
+    s.final_paper_mpd = {paper_mean, std::sqrt(std::max(0.0, s.confirm_paper_sum_sq / n - paper_mean * paper_mean))};
     s.current_vertex = s.target_vertex;
     s.enterState(SessionState::Converged, Reason::None);
   }
@@ -557,6 +566,11 @@ void ServoSession::feedback(Feedback& f) const {
 std::pair<double, double> ServoSession::finalMpd() const {
   std::lock_guard lock(impl_->mutex);
   return impl_->final_mpd;
+}
+
+std::pair<double, double> ServoSession::finalPaperMpd() const {
+  std::lock_guard lock(impl_->mutex);
+  return impl_->final_paper_mpd;
 }
 
 ViewGraph ServoSession::graphSnapshot() const {

@@ -111,7 +111,8 @@ struct FrameAnalysis {
   bool processed_ok = false;      ///< preprocessing succeeded
   bool valid = false;             ///< a usable homography and task error
   int inliers = 0;
-  double mpd_px = -1.0;
+  double mpd_px = -1.0;            ///< the servo's MPD (refined G over the grid, docs/method.md §mpd)
+  double paper_mpd_px = -1.0;      ///< the paper's MPD over the correspondences' inliers (reported only)
   Vector6d task_error = Vector6d::Zero();  ///< e_t' of this frame (unfiltered)
 };
 
@@ -129,7 +130,9 @@ struct SessionParams {
   vision::HomographyParams homography;       ///< detector, ratio test, robust estimation
   int moving_average_length = 10;            ///< task-error filter, frames (paper: 10)
   double mpd_intermediate_px = 5.0;          ///< early convergence at intermediate vertices (paper: 5 px)
-  double mpd_final_px = 1.5;                 ///< final convergence (paper: 1.5 px)
+  /// Final convergence on the servo's MPD (refined G, docs/method.md §mpd, §D20). Paper: 1.5 px on the
+  /// feature MPD, whose keypoint jitter alone is ~1.2 px; the refined MPD's floor is < 0.01 px.
+  double mpd_final_px = 1.0;
   double hold_after_s = 0.5;                 ///< no valid homography this long → hold still
   double abort_after_s = 3.0;                ///< … this long → abort
   double rcm_fault_bound_m = 0.005;          ///< measured RCM deviation past this → fault
@@ -166,6 +169,8 @@ class ServoSession {
   /// Final MPD statistics of the last converged goal: mean and std of the MPD over the frames that
   /// confirmed final convergence (SessionParams::final_confirm_frames). {-1, 0} when none.
   std::pair<double, double> finalMpd() const;
+  /// The paper's MPD (over the inliers, FrameAnalysis::paper_mpd_px) on the same confirming frames.
+  std::pair<double, double> finalPaperMpd() const;
 
   /// Servo along the shortest path from the current vertex to @p target.
   Response execute(int target);
