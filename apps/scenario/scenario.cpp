@@ -167,6 +167,7 @@ class Runner {
     m.execution_time_s = outcome.duration_s;
     m.path_length = static_cast<int>(outcome.path.size());
     std::tie(m.final_mpd_mean_px, m.final_mpd_std_px) = runtime_.session().finalMpd();
+    std::tie(m.final_paper_mpd_mean_px, m.final_paper_mpd_std_px) = runtime_.session().finalPaperMpd();
     double sum = 0, sum_sq = 0, worst = 0;
     for (const Sample& s : samples_) {
       sum += s.rcm_deviation_m;
@@ -384,6 +385,7 @@ nlohmann::json metricsJson(const Metrics& m) {
       {"success", m.success},
       {"rcm_deviation_mm", {{"max", m.rcm_max_mm}, {"mean", m.rcm_mean_mm}, {"std", m.rcm_std_mm}}},
       {"final_mpd_px", {{"mean", m.final_mpd_mean_px}, {"std", m.final_mpd_std_px}}},
+      {"final_paper_mpd_px", {{"mean", m.final_paper_mpd_mean_px}, {"std", m.final_paper_mpd_std_px}}},
       {"tip_deviation_mm", m.tip_deviation_mm},
       {"joint_deviation_deg", {{"mean", m.joint_deviation_mean_deg}, {"std", m.joint_deviation_std_deg}}},
       {"camera_motion_mm", m.camera_motion_mm},

@@ -7,6 +7,7 @@
 
 #include <pivot/runtime/backend_factory.hpp>
 #include <pivot/servo/session.hpp>
+#include <pivot/sim/simulation.hpp>
 
 #include <cstdint>
 #include <functional>
@@ -35,7 +36,10 @@ struct Options {
   double servo_timeout_s = 40.0;      ///< simulated seconds before a servo counts as failed
   /// Time from a frame's capture to its task error reaching the controller (image processing on one
   /// worker; frames arriving meanwhile are skipped). Simulated, so results do not depend on this machine.
-  double vision_latency_s = 0.1;
+  /// One camera period: pivot's own per-frame vision keeps up with the 30 Hz camera (16 ms CPU per frame on
+  /// average, 34 ms on the 7 % of frames that re-detect; bench_vision BM_RealSequenceVsBaseline). The
+  /// authors' pipeline gave them about 7 Hz (docs/method.md §rates); `--vision-latency 0.14` models that.
+  double vision_latency_s = 1.0 / sim::Options{}.camera_rate_hz;
   std::function<void(const std::string&)> progress;  ///< one line per protocol step
   /// The arm: a URDF carrying the tilt scope; empty = the default (LBR Med 7). The simulated world and the
   /// controller are built from the same file.
@@ -63,6 +67,7 @@ struct Metrics {
   std::string failure;                 ///< why not, when success is false
   double rcm_max_mm = 0, rcm_mean_mm = 0, rcm_std_mm = 0;   ///< during the servo
   double final_mpd_mean_px = -1, final_mpd_std_px = 0;      ///< over the frames confirming convergence
+  double final_paper_mpd_mean_px = -1, final_paper_mpd_std_px = 0;  ///< the paper's MPD, same frames
   double tip_deviation_mm = -1;        ///< final camera position vs. the pose that gives the target view
   double joint_deviation_mean_deg = 0, joint_deviation_std_deg = 0;  ///< final q vs. q at the target view
   double camera_motion_mm = 0;         ///< ‖Δx_{i+1}‖ from servo start to end

@@ -31,7 +31,7 @@ TEST(Scenario, AnyToAnyConvergesAccuratelyAboutTheTrocar) {
   EXPECT_GE(m.path_length, 2);
   EXPECT_LT(m.rcm_max_mm, 1.0);
   EXPECT_GE(m.final_mpd_mean_px, 0.0);
-  EXPECT_LT(m.final_mpd_mean_px, 1.5);
+  EXPECT_LT(m.final_mpd_mean_px, servo::SessionParams{}.mpd_final_px);
   EXPECT_LT(m.tip_deviation_mm, 1.0);
   EXPECT_EQ(m.limit_violations, 0);
 }
@@ -66,7 +66,7 @@ TEST(Scenario, AnyToAnyOnTheSixJointUr5e) {
   EXPECT_GE(m.path_length, 2);
   EXPECT_LT(m.rcm_max_mm, 3.0);
   EXPECT_GE(m.final_mpd_mean_px, 0.0);
-  EXPECT_LT(m.final_mpd_mean_px, 1.5);
+  EXPECT_LT(m.final_mpd_mean_px, servo::SessionParams{}.mpd_final_px);
   EXPECT_LT(m.tip_deviation_mm, 3.0);
   EXPECT_EQ(m.limit_violations, 0);
 }
@@ -82,7 +82,7 @@ TEST(Scenario, RealisticWorldAnyToAnyConverges) {
   EXPECT_TRUE(m.success) << m.failure;
   EXPECT_EQ(m.limit_violations, 0);
   EXPECT_GE(m.final_mpd_mean_px, 0.0);
-  EXPECT_LT(m.final_mpd_mean_px, 1.5);
+  EXPECT_LT(m.final_mpd_mean_px, servo::SessionParams{}.mpd_final_px);
   EXPECT_LT(m.rcm_max_mm, 3.0);
   EXPECT_LT(m.tip_deviation_mm, 3.0);
 }
@@ -102,11 +102,11 @@ TEST(Scenario, SameSeedGivesTheSameRun) {
   EXPECT_EQ(a.final_mpd_mean_px, b.final_mpd_mean_px);
 }
 
-// The session's gain scale is chosen for image latency: twice the default latency (0.2 s of image
-// processing, frames skipped meanwhile) still converges, only slower.
-TEST(Scenario, AnyToAnyToleratesTwiceTheImageLatency) {
+// The session's gain scale is chosen for image latency: 0.2 s of image processing (frames skipped
+// meanwhile; 6 camera periods, the default is one) still converges, only slower.
+TEST(Scenario, AnyToAnyToleratesSixTimesTheImageLatency) {
   Options o = ciOptions();
-  o.vision_latency_s = 2 * Options{}.vision_latency_s;
+  o.vision_latency_s = 0.2;
   const Metrics m = run(Kind::AnyToAny, o);
   print(m);
   EXPECT_TRUE(m.success) << m.failure;
