@@ -151,20 +151,19 @@ TEST(ServoSession, ServoesToAStoredViewAndConvergesWithZeroVelocity) {
   EXPECT_LT(r.session.finalMpd().first, 1.5);
 }
 
-TEST(ServoSession, FinalConvergenceOnTheServoMpdBelow1pxWithThePapersMpdReported) {
-  // docs/method.md §D20: the paper's 1.5 px would accept a view 1.25 px away; the servo's threshold is 1.0 px.
+TEST(ServoSession, FinalConvergenceOnTheServoMpdWithThePapersMpdReported) {
+  // docs/method.md §D20: final convergence needs MPD_servo below mpd_final_px (1.5 px) on 5 frames.
   Rig r;
   ASSERT_NO_FATAL_FAILURE(r.startServoToFirstView());
-  EXPECT_DOUBLE_EQ(r.session.params().mpd_final_px, 1.0);
-  for (int k = 0; k < 2 * r.session.params().final_confirm_frames; ++k) r.session.processFrame(r.frame(1.25, 0));
-  EXPECT_NEAR(r.session.feedback().mpd_px, 1.25, 0.2);
+  EXPECT_DOUBLE_EQ(r.session.params().mpd_final_px, 1.5);
+  for (int k = 0; k < 2 * r.session.params().final_confirm_frames; ++k) r.session.processFrame(r.frame(1.75, 0));
+  EXPECT_NEAR(r.session.feedback().mpd_px, 1.75, 0.2);
   EXPECT_EQ(r.session.feedback().state, SessionState::Servoing);
   EXPECT_EQ(r.session.finalMpd().first, -1.0);
   EXPECT_EQ(r.session.finalPaperMpd().first, -1.0);
   for (int k = 0; k < r.session.params().final_confirm_frames; ++k) r.session.processFrame(r.frame(0.5, 0));
   EXPECT_EQ(r.session.feedback().state, SessionState::Converged);
   EXPECT_NEAR(r.session.finalMpd().first, 0.5, 0.15);
-  EXPECT_LT(r.session.finalMpd().first, 1.0);
   // the paper's MPD over the inliers on the same frames: reported, about the same displacement
   EXPECT_GT(r.session.finalPaperMpd().first, 0.0);
   EXPECT_NEAR(r.session.finalPaperMpd().first, 0.5, 0.5);

@@ -130,9 +130,10 @@ struct SessionParams {
   vision::HomographyParams homography;       ///< detector, ratio test, robust estimation
   int moving_average_length = 10;            ///< task-error filter, frames (paper: 10)
   double mpd_intermediate_px = 5.0;          ///< early convergence at intermediate vertices (paper: 5 px)
-  /// Final convergence on the servo's MPD (refined G, docs/method.md §mpd, §D20). Paper: 1.5 px on the
-  /// feature MPD, whose keypoint jitter alone is ~1.2 px; the refined MPD's floor is < 0.01 px.
-  double mpd_final_px = 1.0;
+  /// Final convergence on the servo's MPD (refined G, docs/method.md §mpd, §D20). Paper: 1.5 px (on its
+  /// feature MPD). 1.0 px gives final MPDs ≤ 1 px in the LBR scenarios but leaves the UR5e chasing the
+  /// breathing above 1.5 px in the realistic world (§D20).
+  double mpd_final_px = 1.5;
   double hold_after_s = 0.5;                 ///< no valid homography this long → hold still
   double abort_after_s = 3.0;                ///< … this long → abort
   double rcm_fault_bound_m = 0.005;          ///< measured RCM deviation past this → fault
