@@ -36,10 +36,12 @@ struct Options {
   double servo_timeout_s = 40.0;      ///< simulated seconds before a servo counts as failed
   /// Time from a frame's capture to its task error reaching the controller (image processing on one
   /// worker; frames arriving meanwhile are skipped). Simulated, so results do not depend on this machine.
-  /// One camera period: pivot's own per-frame vision keeps up with the 30 Hz camera (16 ms CPU per frame on
-  /// average, 34 ms on the 7 % of frames that re-detect; bench_vision BM_RealSequenceVsBaseline). The
-  /// authors' pipeline gave them about 7 Hz (docs/method.md §rates); `--vision-latency 0.14` models that.
-  double vision_latency_s = 1.0 / sim::Options{}.camera_rate_hz;
+  /// Two camera periods: one for the capture chain (camera head → capture card → memory: one to two frames
+  /// on clinical video hardware; the simulator delivers a frame at its capture time) and one for pivot's
+  /// own vision, which keeps up with the 30 Hz camera (16 ms CPU per frame on average, 34 ms on the 7 % of
+  /// frames that re-detect; bench_vision BM_RealSequenceVsBaseline). The authors' pipeline gave them about
+  /// 7 Hz (docs/method.md §rates); `--vision-latency 0.14` models that.
+  double vision_latency_s = 2.0 / sim::Options{}.camera_rate_hz;
   std::function<void(const std::string&)> progress;  ///< one line per protocol step
   /// The arm: a URDF carrying the tilt scope; empty = the default (LBR Med 7). The simulated world and the
   /// controller are built from the same file.
