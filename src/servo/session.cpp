@@ -98,6 +98,7 @@ struct ServoSession::Impl {
         preprocessor(camera, p.preprocess),
         estimator(p.homography),
         tracker(trackerParams(p.homography)),
+        follower(p.trocar_follower),
         filter(p.moving_average_length),
         kin(m),
         link_i(m.linkId(s.link_i)),
@@ -108,6 +109,8 @@ struct ServoSession::Impl {
       throw std::invalid_argument("invalid servo session parameters (thresholds, timeouts or filter length)");
     }
     hold_q.setZero(m.nq());
+    follower_in.J_i.setZero(6, m.nq());
+    follower_in.J_ip1.setZero(6, m.nq());
   }
 
   const robot::RobotModel& model;
@@ -125,6 +128,11 @@ struct ServoSession::Impl {
   // §target-tracking); re-targeted when the view or the goal changes.
   vision::TargetTracker tracker;
   std::uint64_t tracker_generation = ~std::uint64_t{0};
+
+  // Trocar following (SessionParams::trocar_following): moves p_trocar; inputs preallocated (no heap).
+  control::TrocarFollower follower;
+  control::TrocarFollowerInput follower_in;
+  control::TrocarFollowerOutput follower_out;
 
   ViewGraph graph;
   TaskErrorFilter filter;
@@ -191,6 +199,23 @@ struct ServoSession::Impl {
     return cmd;
   }
 
+  // Trocar following, docs/method.md §trocar-following: the lateral wall force from the measured external
+  // torques (J_cᵀ F = τ_ext at the model's RCM point) moves the RCM target towards the port. Needs
+  // forwardKinematics at the measured q (done by controlStep). Without a torque measurement the target holds.
+  void followTrocar(const JointState& js, double dt) {
+    if (js.external_torque.size() != model.nq()) return;
+    if (robot::linkJacobian(model, kin, link_i, follower_in.J_i) != robot::KinematicsStatus::Ok ||
+        robot::linkJacobian(model, kin, link_optical, follower_in.J_ip1) != robot::KinematicsStatus::Ok) {
+      return;
+    }
+    follower_in.x_i = kin.linkPose(link_i).translation();
+    follower_in.x_ip1 = kin.linkPose(link_optical).translation();
+    follower_in.lambda = controller.lambda();
+    follower_in.tau_ext = js.external_torque;
+    follower_in.dt = dt;
+    p_trocar = follower.step(follower_in, follower_out);  // unchanged on invalid input or in the dead band
+  }
+
   // Distance of the trocar from the shaft line through x_i and x_{i+1}: ‖x_trocar − x_RCM‖ with λ the
   // projection of the trocar onto the shaft (eq. lambda with the paper's λ feedback).
   double rcmDeviation() const {
@@ -222,6 +247,7 @@ Response ServoSession::initialiseRcm(const JointState& js) {
   }
   // The paper's protocol: the trocar is where the tip is now, λ = 1.
   s.p_trocar = s.kin.linkPose(s.link_optical).translation();
+  s.follower.reset(s.p_trocar);
   if (!s.controller.initialise(js.position, 1.0)) return {false, Reason::InvalidJointState};
   s.rcm_initialised = true;
   s.last_valid_q = js.position;
@@ -510,6 +536,10 @@ ControlCommand ServoSession::controlStep(const JointState& js) {
       return s.hold(js.position);
   }
 
+  if (s.params.trocar_following) {  // the target follows the port while the controller steps
+    s.followTrocar(js, in.dt);
+    in.p_trocar_world = s.p_trocar;
+  }
   control::RcmStepOutput out;
   const control::RcmStatus status = s.controller.step(in, out);
   if (status != control::RcmStatus::Ok) {
@@ -549,6 +579,7 @@ void ServoSession::feedback(Feedback& f) const {
   f.homography_valid = s.homography_valid;
   f.task_error = s.filter.mean();
   f.rcm_deviation_m = s.rcm_deviation;
+  f.p_trocar_world = s.p_trocar;
   f.lambda = s.controller.lambda();
   f.time_s = s.now;
   f.rcm_initialised = s.rcm_initialised;

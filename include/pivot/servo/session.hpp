@@ -19,6 +19,7 @@
 ///         robot.commandJointPositions(cmd.q_command);
 
 #include <pivot/control/rcm_controller.hpp>
+#include <pivot/control/trocar_follower.hpp>
 #include <pivot/robot/endoscope.hpp>
 #include <pivot/servo/ports.hpp>
 #include <pivot/servo/view_graph.hpp>
@@ -77,7 +78,8 @@ struct Feedback {
   int inliers = 0;
   bool homography_valid = false;
   Vector6d task_error = Vector6d::Zero();      ///< filtered e_t' = [e_v; e_ω], camera frame
-  double rcm_deviation_m = 0.0;                ///< ‖x_trocar − x_RCM‖ at the last control step
+  double rcm_deviation_m = 0.0;                ///< ‖x_trocar − x_RCM‖ at the last control step (the model's)
+  Eigen::Vector3d p_trocar_world = Eigen::Vector3d::Zero();  ///< the RCM target x_trocar (moves with trocar following)
   double lambda = 1.0;
   double time_s = 0.0;
   bool rcm_initialised = false;
@@ -140,6 +142,13 @@ struct SessionParams {
   double manual_twist_timeout_s = 0.2;       ///< dead-man: a manual twist not refreshed this long → zero
   int final_confirm_frames = 5;              ///< consecutive frames below mpd_final_px to converge
   double refused_steps_abort_s = 0.5;        ///< controller refusing every step this long → abort
+  /// Trocar following (beyond the paper, docs/method.md §trocar-following): at every controller step the
+  /// RCM target x_trocar moves towards the patient's port, estimated from JointState::external_torque and
+  /// the model's Jacobians at the RCM point. Off by default: the paper's fixed RCM, and on a real arm the
+  /// external-torque estimate also carries the scope's payload and friction errors, which must be
+  /// identified before the target may move on it.
+  bool trocar_following = false;
+  control::TrocarFollowerParams trocar_follower;  ///< admittance, dead band, limits of the following
 };
 
 class ServoSession {
