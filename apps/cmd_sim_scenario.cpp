@@ -28,6 +28,8 @@ struct ScenarioOptions {
   std::string robot;
   std::string conditions = "realistic";
   std::vector<std::string> overrides;
+  bool trocar_following = false;
+  double view_jitter = scenario::Options{}.view_jitter;
   bool dds = false;      ///< the simulator in a child process (pivot sim-serve), reached only through DDS
   int dds_domain = -1;   ///< its DDS domain (default ROS_DOMAIN_ID or 0)
 };
@@ -48,6 +50,8 @@ int runScenario(const ScenarioOptions& o) {
   options.urdf_path = o.robot;
   options.conditions = o.conditions;
   options.condition_overrides = o.overrides;
+  options.trocar_following = o.trocar_following;
+  options.view_jitter = o.view_jitter;
 #if PIVOT_HAVE_DDS
   if (o.dds) {
     options.make_backends = [o](const runtime::BackendRequest& request) {
@@ -73,7 +77,8 @@ int runScenario(const ScenarioOptions& o) {
   std::cout << table;
   if (o.name == "all") {
     std::ofstream out(std::filesystem::path(o.out) / "summary.md");
-    out << "# pivot scenario all (seed " << o.seed << ", " << o.detector << ")\n\n" << table;
+    out << "# pivot scenario all (seed " << o.seed << ", " << o.detector << ", conditions " << o.conditions
+        << (o.trocar_following ? ", trocar following" : "") << ")\n\n" << table;
     if (!out) throw std::runtime_error("cannot write " + o.out + "/summary.md");
   }
   return all_ok ? 0 : 2;
@@ -87,7 +92,16 @@ const Command scenario_command{
           ->required()
           ->check(CLI::IsMember({"any-to-any", "tool-motion", "reposition-cw", "reposition-ccw", "reposition-tilt", "all"}));
       app.add_option("--out", o->out, "results folder (DIR/NAME/metrics.json, timeseries.csv, figures)")->capture_default_str();
-      app.add_option("--seed", o->seed, "seed of the sensor noise and instrument paths")->capture_default_str();
+      app.add_option("--seed", o->seed,
+                     "seed of the trial: sensor noise, the conditions' error draws, breathing phase, tissue texture, "
+                     "view positions (teleoperation jitter), instrument paths")
+          ->capture_default_str();
+      app.add_option("--view-jitter", o->view_jitter, "relative jitter of the scripted teleoperation that places the views (0 = none)")
+          ->check(finiteIn(0.0, 0.5))
+          ->capture_default_str();
+      app.add_flag("--trocar-following", o->trocar_following,
+                   "the RCM target follows the patient's port from the measured external torques (beyond the paper; "
+                   "default off: the paper's fixed RCM)");
       app.add_option("--detector", o->detector, "feature detector")->check(CLI::IsMember({"sift", "orb", "akaze"}))->capture_default_str();
       app.add_option("--vision-latency", o->latency_s, "simulated image-to-task-error latency (s); frames arriving meanwhile are skipped")
           ->check(finiteIn(0.0, 1.0))

@@ -5,6 +5,8 @@
 #include <pivot/robot/endoscope.hpp>
 #include <pivot/runtime/runtime.hpp>
 #include <pivot/sim/backend.hpp>
+#include <pivot/sim/conditions.hpp>
+#include <pivot/vision/target_tracker.hpp>
 #include <pivot/vision/camera_model.hpp>
 
 #include <nlohmann/json.hpp>
@@ -70,6 +72,50 @@ double angleBetween(const Eigen::Matrix3d& a, const Eigen::Matrix3d& b) {
   return Eigen::AngleAxisd(a.transpose() * b).angle();
 }
 
+// max, mean and standard deviation of @p values (all 0 when empty).
+struct Stats {
+  double max = 0, mean = 0, std = 0;
+};
+Stats statsOf(const std::vector<double>& values) {
+  Stats st;
+  if (values.empty()) return st;
+  double sum = 0, sum_sq = 0;
+  st.max = values.front();
+  for (double v : values) {
+    sum += v;
+    sum_sq += v * v;
+    st.max = std::max(st.max, v);
+  }
+  const double n = static_cast<double>(values.size());
+  st.mean = sum / n;
+  st.std = std::sqrt(std::max(0.0, sum_sq / n - st.mean * st.mean));
+  return st;
+}
+
+double median(std::vector<double> v) {
+  if (v.empty()) return -1.0;
+  const auto mid = v.begin() + static_cast<std::ptrdiff_t>(v.size() / 2);
+  std::nth_element(v.begin(), mid, v.end());
+  if (v.size() % 2 == 1) return *mid;
+  return 0.5 * (*mid + *std::max_element(v.begin(), mid));
+}
+
+// The world's conditions as the simulator builds them (for the breathing period).
+sim::Conditions conditionsOf(const Options& o, const std::vector<std::string>& overrides) {
+  sim::Conditions c = sim::loadConditions(o.conditions);
+  for (const std::string& a : overrides) sim::applyConditionOverride(c, a);
+  return c;
+}
+
+// The seed's draws of what the simulator does not draw itself (Options::seed).
+std::vector<std::string> seededOverrides(const Options& o) {
+  std::mt19937_64 rng(o.seed ^ 0x9e3779b97f4a7c15ULL);
+  std::uniform_real_distribution<double> phase(0.0, 2.0 * std::numbers::pi);
+  std::vector<std::string> overrides{"patient.breathing_phase_rad=" + std::to_string(phase(rng))};
+  overrides.insert(overrides.end(), o.condition_overrides.begin(), o.condition_overrides.end());  // the user's win
+  return overrides;
+}
+
 std::string fixed(double v, int precision = 6) {
   std::ostringstream s;
   s.setf(std::ios::fixed);
@@ -88,7 +134,13 @@ class Runner {
         model_(robot::loadEndoscopeRobot(options.urdf_path.empty() ? robot::defaultUrdfPath() : options.urdf_path,
                                          robot::tiltEndoscope())),
         runtime_(model_, robot::tiltEndoscope(), makeBackends(options, model_), sessionParams(options), runtimeOptions(options)),
-        world_(*runtime_.backends().world) {}
+        world_(*runtime_.backends().world),
+        jitter_rng_(options.seed) {
+    const sim::Conditions c = conditionsOf(options, seededOverrides(options));
+    const bool breathing = c.patient.breathing_rate_per_min > 0 &&
+                           (c.patient.port_amplitude_m > 0 || c.patient.organ_amplitude_m > 0);
+    breath_period_s_ = breathing ? 60.0 / c.patient.breathing_rate_per_min : 0.0;
+  }
 
   Metrics run() {
     const auto wall_start = std::chrono::steady_clock::now();
@@ -96,6 +148,8 @@ class Runner {
     m.scenario = name(kind_);
     m.seed = options_.seed;
     m.conditions = options_.conditions;
+    m.trocar_following = options_.trocar_following;
+    m.breath_period_s = breath_period_s_;
     runtime_.start();
 
     // The paper's protocol: the robot holds the scope tip at the trocar, λ = 1 …
@@ -167,16 +221,20 @@ class Runner {
     m.execution_time_s = outcome.duration_s;
     m.path_length = static_cast<int>(outcome.path.size());
     std::tie(m.final_mpd_mean_px, m.final_mpd_std_px) = runtime_.session().finalMpd();
-    double sum = 0, sum_sq = 0, worst = 0;
+    std::vector<double> model_mm, true_mm, force_n;
     for (const Sample& s : samples_) {
-      sum += s.rcm_deviation_m;
-      sum_sq += s.rcm_deviation_m * s.rcm_deviation_m;
-      worst = std::max(worst, s.rcm_deviation_m);
+      model_mm.push_back(1e3 * s.rcm_deviation_m);
+      true_mm.push_back(1e3 * s.rcm_deviation_true_m);
+      force_n.push_back(s.wall_force_n);
     }
-    const double n = std::max<std::size_t>(1, samples_.size());
-    m.rcm_max_mm = 1e3 * worst;
-    m.rcm_mean_mm = 1e3 * sum / n;
-    m.rcm_std_mm = 1e3 * std::sqrt(std::max(0.0, sum_sq / n - (sum / n) * (sum / n)));
+    const Stats model_rcm = statsOf(model_mm), true_rcm = statsOf(true_mm), force = statsOf(force_n);
+    std::tie(m.rcm_max_mm, m.rcm_mean_mm, m.rcm_std_mm) = std::tuple(model_rcm.max, model_rcm.mean, model_rcm.std);
+    std::tie(m.rcm_true_max_mm, m.rcm_true_mean_mm, m.rcm_true_std_mm) = std::tuple(true_rcm.max, true_rcm.mean, true_rcm.std);
+    m.wall_force_max_n = force.max;
+    m.wall_force_mean_n = force.mean;
+    if (outcome.state == SessionState::Converged && breath_period_s_ > 0) {
+      std::tie(m.final_mpd_breath_median_px, m.final_mpd_breath_max_px) = mpdOverOneBreath(goal);
+    }
     m.vertex_switch_times_s = switch_times_;
     m.samples = std::move(samples_);
     m.snapshots = std::move(snapshots_);
@@ -213,9 +271,10 @@ class Runner {
     request.urdf_path = o.urdf_path.empty() ? robot::defaultUrdfPath() : o.urdf_path;
     request.scope = "tilt";
     request.options["seed"] = std::to_string(o.seed);
+    request.options["texture_seed"] = std::to_string(6 + o.seed);  // seed 1: texture 7, the simulator's default
     request.options["conditions"] = o.conditions;
     std::string overrides;
-    for (const std::string& a : o.condition_overrides) overrides += (overrides.empty() ? "" : ";") + a;
+    for (const std::string& a : seededOverrides(o)) overrides += (overrides.empty() ? "" : ";") + a;
     if (!overrides.empty()) request.options["condition_overrides"] = overrides;
     runtime::Backends b;
     if (o.make_backends) {
@@ -232,6 +291,7 @@ class Runner {
   static servo::SessionParams sessionParams(const Options& o) {
     servo::SessionParams p;
     p.homography.detector = vision::detectorFromName(o.detector);
+    p.trocar_following = o.trocar_following;
     return p;
   }
 
@@ -259,7 +319,8 @@ class Runner {
 
   // Teleoperation as the GUI's keys do it: the twist refreshed well within the dead-man timeout.
   void drive(const Move& move) {
-    const Vector6d twist = twistOf(move);
+    std::uniform_real_distribution<double> jitter(1.0 - options_.view_jitter, 1.0 + options_.view_jitter);
+    const Vector6d twist = twistOf(move) * (options_.view_jitter > 0 ? jitter(jitter_rng_) : 1.0);
     constexpr double kRefresh_s = 0.05;
     const double end = runtime_.clock().now() + move.duration_s;
     while (runtime_.clock().now() + 1e-9 < end) {
@@ -329,7 +390,9 @@ class Runner {
         Sample s;
         const runtime::WorldTruth gt = world_.truth();
         s.time_s = tele.time_s - t0;
-        s.rcm_deviation_m = gt.rcm_deviation_m;
+        s.rcm_deviation_m = f.rcm_deviation_m;        // the paper's, from the controller's model
+        s.rcm_deviation_true_m = gt.rcm_deviation_m;  // the truth
+        s.wall_force_n = gt.wall_force_n;
         s.task_error = f.task_error;
         s.mpd_px = f.mpd_px;
         s.current_vertex = f.current_vertex;
@@ -367,11 +430,40 @@ class Runner {
     return out;
   }
 
+  // docs/method.md §periodic-convergence: after convergence the arm holds still for one breathing period
+  // while the MPD of the live frames to the target view is measured (preprocessing and tracking as the
+  // session's, one analysis per vision latency as the servo's). @return {median, max}; {−1, −1} if no frame.
+  std::pair<double, double> mpdOverOneBreath(const servo::View& goal) {
+    vision::Preprocessor preprocessor(runtime_.backends().camera->cameraModel(), runtime_.session().params().preprocess);
+    vision::TrackerParams tracker_params;
+    tracker_params.homography = runtime_.session().params().homography;
+    vision::TargetTracker tracker(tracker_params);
+    if (!tracker.setTarget(goal.image, goal.features)) return {-1.0, -1.0};
+    std::vector<double> mpd;
+    const double step = std::max(options_.vision_latency_s, 1.0 / runtime_.backends().camera->frameRate());
+    const double end = runtime_.clock().now() + breath_period_s_;
+    std::uint64_t last_sequence = ~std::uint64_t{0};
+    while (runtime_.clock().now() + 1e-9 < end) {
+      runtime_.runFor(step);
+      runtime::Frame frame;
+      if (!runtime_.backends().camera->latestFrame(frame) || frame.sequence == last_sequence) continue;
+      last_sequence = frame.sequence;
+      vision::ProcessedFrame processed;
+      if (preprocessor.process(frame.image, processed) != vision::PreprocessStatus::Ok) continue;
+      const vision::HomographyResult h = tracker.update(processed.image);
+      if (h.ok()) mpd.push_back(h.servo_mpd_px);
+    }
+    if (mpd.empty()) return {-1.0, -1.0};
+    return {median(mpd), *std::max_element(mpd.begin(), mpd.end())};
+  }
+
   Kind kind_;
   Options options_;
   robot::RobotModel model_;
   runtime::Runtime runtime_;
   runtime::WorldPort& world_;
+  std::mt19937_64 jitter_rng_;
+  double breath_period_s_ = 0;
   std::vector<Sample> samples_;
   std::vector<double> switch_times_;
   std::vector<std::pair<std::string, cv::Mat>> snapshots_;
@@ -383,7 +475,11 @@ nlohmann::json metricsJson(const Metrics& m) {
       {"scenario", m.scenario},
       {"success", m.success},
       {"rcm_deviation_mm", {{"max", m.rcm_max_mm}, {"mean", m.rcm_mean_mm}, {"std", m.rcm_std_mm}}},
+      {"rcm_deviation_true_mm", {{"max", m.rcm_true_max_mm}, {"mean", m.rcm_true_mean_mm}, {"std", m.rcm_true_std_mm}}},
+      {"wall_force_n", {{"max", m.wall_force_max_n}, {"mean", m.wall_force_mean_n}}},
       {"final_mpd_px", {{"mean", m.final_mpd_mean_px}, {"std", m.final_mpd_std_px}}},
+      {"final_mpd_breath_px", {{"median", m.final_mpd_breath_median_px}, {"max", m.final_mpd_breath_max_px},
+                               {"period_s", m.breath_period_s}}},
       {"tip_deviation_mm", m.tip_deviation_mm},
       {"joint_deviation_deg", {{"mean", m.joint_deviation_mean_deg}, {"std", m.joint_deviation_std_deg}}},
       {"camera_motion_mm", m.camera_motion_mm},
@@ -392,8 +488,15 @@ nlohmann::json metricsJson(const Metrics& m) {
       {"limit_violations", m.limit_violations},
       {"seed", m.seed},
       {"conditions", m.conditions},
+      {"trocar_following", m.trocar_following},
   };
 }
+
+}  // namespace
+
+std::string metricsJsonText(const Metrics& m) { return metricsJson(m).dump(2) + "\n"; }
+
+namespace {
 
 void writeText(const fs::path& path, const std::string& text) {
   std::ofstream out(path);
@@ -403,7 +506,7 @@ void writeText(const fs::path& path, const std::string& text) {
 
 void writeResults(const Metrics& m, const fs::path& dir, bool figures) {
   fs::create_directories(dir);
-  writeText(dir / "metrics.json", metricsJson(m).dump(2) + "\n");
+  writeText(dir / "metrics.json", metricsJsonText(m));
   nlohmann::json run = {{"failure", m.failure},
                         {"path_length", m.path_length},
                         {"wall_time_s", m.wall_time_s},
@@ -412,13 +515,13 @@ void writeResults(const Metrics& m, const fs::path& dir, bool figures) {
   writeText(dir / "run.json", run.dump(2) + "\n");
 
   std::ostringstream csv;
-  csv << "time_s,rcm_deviation_mm,e_vx,e_vy,e_vz,e_wx,e_wy,e_wz,mpd_px,current_vertex,target_vertex,next_vertex";
+  csv << "time_s,rcm_deviation_mm,rcm_deviation_true_mm,wall_force_n,e_vx,e_vy,e_vz,e_wx,e_wy,e_wz,mpd_px,current_vertex,target_vertex,next_vertex";
   const Eigen::Index joints = m.samples.empty() ? 0 : m.samples.front().q.size();
   for (Eigen::Index j = 1; j <= joints; ++j) csv << ",q" << j;
   csv << ",camera_x,camera_y,camera_z\n";
   csv.precision(9);
   for (const Sample& s : m.samples) {
-    csv << s.time_s << ',' << 1e3 * s.rcm_deviation_m;
+    csv << s.time_s << ',' << 1e3 * s.rcm_deviation_m << ',' << 1e3 * s.rcm_deviation_true_m << ',' << s.wall_force_n;
     for (int k = 0; k < 6; ++k) csv << ',' << s.task_error[k];
     csv << ',' << s.mpd_px << ',' << s.current_vertex << ',' << s.target_vertex << ',' << s.next_vertex;
     for (int j = 0; j < s.q.size(); ++j) csv << ',' << s.q[j];
@@ -431,12 +534,13 @@ void writeResults(const Metrics& m, const fs::path& dir, bool figures) {
   if (m.graph) m.graph->save((dir / "graph").string());
   if (!figures || m.samples.empty()) return;
 
-  std::vector<double> t, rcm, mpd;
+  std::vector<double> t, rcm, rcm_true, mpd;
   std::array<std::vector<double>, 6> e;
   std::vector<double> cx, cy, cz;
   for (const Sample& s : m.samples) {
     t.push_back(s.time_s);
     rcm.push_back(1e3 * s.rcm_deviation_m);
+    rcm_true.push_back(1e3 * s.rcm_deviation_true_m);
     mpd.push_back(s.mpd_px >= 0 ? s.mpd_px : NAN);
     for (int k = 0; k < 6; ++k) e[static_cast<std::size_t>(k)].push_back(s.task_error[k]);
     cx.push_back(1e3 * s.camera_position.x());
@@ -444,7 +548,8 @@ void writeResults(const Metrics& m, const fs::path& dir, bool figures) {
     cz.push_back(1e3 * s.camera_position.z());
   }
   PlotSpec rcm_spec{"RCM deviation from the trocar (" + m.scenario + ")", "time [s]", "mm", m.vertex_switch_times_s};
-  cv::Mat rcm_plot = plot({{"|e_RCM| [mm]", t, rcm, {40, 40, 200}}}, rcm_spec);
+  cv::Mat rcm_plot = plot({{"model (paper) [mm]", t, rcm, {40, 40, 200}}, {"true, moving port [mm]", t, rcm_true, {200, 80, 40}}},
+                          rcm_spec);
   PlotSpec task_spec{"Task error e_t' (filtered, camera frame)", "time [s]", "", m.vertex_switch_times_s};
   const std::array<std::string, 6> names{"e_vx", "e_vy", "e_vz", "e_wx", "e_wy", "e_wz"};
   const std::array<cv::Scalar, 6> colours{cv::Scalar(200, 120, 40), {40, 160, 40}, {40, 40, 200}, {160, 40, 160}, {20, 140, 200}, {120, 120, 120}};
@@ -488,16 +593,23 @@ std::string summaryTable(const std::vector<Metrics>& runs) {
   std::ostringstream s;
   s.setf(std::ios::fixed);
   s.precision(2);
-  s << "| scenario | success | RCM dev. max / mean ± std [mm] | final MPD [px] | tip dev. [mm] | joints Δq [°] | "
+  s << "| scenario | success | RCM dev. (model, paper) max / mean ± std [mm] | RCM dev. (true) max / mean ± std [mm] | "
+       "wall force max / mean [N] | final MPD [px] | MPD over a breath, median [px] | tip dev. [mm] | joints Δq [°] | "
        "camera Δx [mm] | α [°] | time [s] | path | limit viol. |\n";
-  s << "|---|---|---|---|---|---|---|---|---|---|---|\n";
+  s << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const Metrics& m : runs) {
     s << "| " << m.scenario << " | " << (m.success ? "yes" : "NO") << " | " << std::setprecision(3) << m.rcm_max_mm
-      << " / " << m.rcm_mean_mm << " ± " << m.rcm_std_mm << std::setprecision(2) << " | " << m.final_mpd_mean_px << " ± " << m.final_mpd_std_px << " | "
+      << " / " << m.rcm_mean_mm << " ± " << m.rcm_std_mm << " | " << m.rcm_true_max_mm << " / " << m.rcm_true_mean_mm
+      << " ± " << m.rcm_true_std_mm << " | " << m.wall_force_max_n << " / " << m.wall_force_mean_n << std::setprecision(2)
+      << " | " << m.final_mpd_mean_px << " ± " << m.final_mpd_std_px << " | "
+      << (m.final_mpd_breath_median_px >= 0 ? fixed(m.final_mpd_breath_median_px, 2) : std::string("–")) << " | "
       << m.tip_deviation_mm << " | " << m.joint_deviation_mean_deg << " ± " << m.joint_deviation_std_deg << " | "
       << m.camera_motion_mm << " | " << m.camera_rotation_deg << " | " << m.execution_time_s << " | " << m.path_length
       << " | " << m.limit_violations << " |\n";
   }
+  s << "\nRCM deviation (model): the controller's model shaft to its x_trocar, as the paper computed it; (true): the "
+       "true shaft to the true, moving port. Trocar following: "
+    << (!runs.empty() && runs.front().trocar_following ? "on" : "off (the paper's fixed RCM)") << ".\n";
   s << "\nThe paper (hardware, Huber et al. §clin_res): any-to-any RCM deviation < 4.6 mm, mean 0.8 ± 0.8 mm, "
        "tip deviation 0.4 mm, joints 8.2 ± 6.0°; tool motion: camera deviation 1.4 mm, joints 1.1 ± 1.1°; "
        "repositioning CW / CCW / tilt: Δx 10.4 / 6.7 / 4.7 mm, α 16.6 / 10.2 / 4.8°, Δq 20.5 ± 12.0 / 17.4 ± 13.4 / "

@@ -25,7 +25,14 @@ Kind kindFromName(const std::string& name);
 std::vector<Kind> allKinds();
 
 struct Options {
-  std::uint64_t seed = 1;             ///< sensor noise, the conditions' draws and instrument paths; the texture is fixed
+  /// Randomises a trial: sensor noise, the conditions' draws (kinematic errors, encoder and torque noise),
+  /// the breathing phase, the tissue texture, the captured views (the scripted teleoperation's speeds
+  /// jittered by ±view_jitter) and the instrument paths. Seed 1 keeps the texture of earlier releases.
+  std::uint64_t seed = 1;
+  double view_jitter = 0.1;           ///< relative jitter of each scripted teleoperation move (0 = none)
+  /// Trocar following (servo::SessionParams::trocar_following; docs/method.md §trocar-following). Off: the
+  /// paper's fixed RCM.
+  bool trocar_following = false;
   /// The simulated world's conditions: ideal, realistic (default), harsh, or a conditions YAML file.
   std::string conditions = "realistic";
   std::vector<std::string> condition_overrides;  ///< "section.field=value"
@@ -48,7 +55,9 @@ struct Options {
 /// One row of the time series (every control period while servoing).
 struct Sample {
   double time_s = 0.0;
-  double rcm_deviation_m = 0.0;      ///< ground truth
+  double rcm_deviation_m = 0.0;      ///< the paper's: the model's shaft to the controller's x_trocar
+  double rcm_deviation_true_m = 0.0; ///< ground truth: the true shaft to the true, moving port
+  double wall_force_n = 0.0;         ///< ground truth: force of the shaft on the abdominal wall
   servo::Vector6d task_error = servo::Vector6d::Zero();
   double mpd_px = -1.0;
   int current_vertex = -1, target_vertex = -1, next_vertex = -1;
@@ -61,9 +70,22 @@ struct Metrics {
   std::string scenario;
   bool success = false;
   std::string failure;                 ///< why not, when success is false
-  double rcm_max_mm = 0, rcm_mean_mm = 0, rcm_std_mm = 0;   ///< during the servo
+  /// RCM deviation as the paper computed it, from the controller's model: the model's shaft (forward
+  /// kinematics of the measured q) to the controller's x_trocar; during the servo.
+  double rcm_max_mm = 0, rcm_mean_mm = 0, rcm_std_mm = 0;
+  /// RCM deviation as the truth is: the true shaft to the true, moving port (simulator); during the servo.
+  double rcm_true_max_mm = 0, rcm_true_mean_mm = 0, rcm_true_std_mm = 0;
+  double wall_force_max_n = 0, wall_force_mean_n = 0;       ///< force on the abdominal wall, during the servo
+  bool trocar_following = false;
   double final_mpd_mean_px = -1, final_mpd_std_px = 0;      ///< over the frames confirming convergence
-  double tip_deviation_mm = -1;        ///< final camera position vs. the pose that gives the target view
+  /// Convergence over a breath (docs/method.md §periodic-convergence): the MPD to the target view of the
+  /// frames of one breathing period after convergence, the arm holding still; −1 without breathing or
+  /// convergence (then only final_mpd_mean_px applies).
+  double final_mpd_breath_median_px = -1, final_mpd_breath_max_px = -1;
+  double breath_period_s = 0;          ///< the breathing period of the world (0: no breathing)
+  /// Camera position at convergence vs. the pose that gives the target view there (relative to the
+  /// phantom, which moves with repositioning and breathing).
+  double tip_deviation_mm = -1;
   double joint_deviation_mean_deg = 0, joint_deviation_std_deg = 0;  ///< final q vs. q at the target view
   double camera_motion_mm = 0;         ///< ‖Δx_{i+1}‖ from servo start to end
   double camera_rotation_deg = 0;      ///< angle-axis angle from servo start to end
@@ -79,6 +101,9 @@ struct Metrics {
   std::vector<std::pair<std::string, cv::Mat>> snapshots;  ///< endoscope frames at servo start and end
   std::shared_ptr<servo::ViewGraph> graph;                 ///< the graph built (saved to DIR/NAME/graph)
 };
+
+/// metrics.json's content (the keys documented in the README).
+std::string metricsJsonText(const Metrics& m);
 
 /// Runs one scenario; writes metrics.json, timeseries.csv and figures when options.out_dir is set.
 /// @throws std::runtime_error if the simulator cannot be built or results cannot be written.

@@ -566,6 +566,11 @@ BackendOptions backendOptionsFrom(const runtime::BackendRequest& request) {
   const double seed = number(opt, "seed", static_cast<double>(o.sim.noise_seed));
   if (seed < 0 || seed != std::floor(seed)) throw runtime::BackendError("sim: seed must be a non-negative integer");
   o.sim.noise_seed = static_cast<std::uint64_t>(seed);
+  const double texture_seed = number(opt, "texture_seed", static_cast<double>(o.sim.texture_seed));
+  if (texture_seed < 0 || texture_seed != std::floor(texture_seed)) {
+    throw runtime::BackendError("sim: texture_seed must be a non-negative integer");
+  }
+  o.sim.texture_seed = static_cast<std::uint64_t>(texture_seed);
   // The world's conditions: a name (ideal, realistic, harsh) or a YAML file, then "section.field=value"
   // overrides separated by ';'. The conditions' own seed follows the run's seed unless overridden.
   try {
