@@ -470,6 +470,9 @@ class Runner {
   std::vector<runtime::RecordEvent> events_;
 };
 
+// −1 marks "none" in Metrics (no convergence, no breathing): null in JSON.
+nlohmann::json orNull(double v) { return v >= 0 ? nlohmann::json(v) : nlohmann::json(nullptr); }
+
 nlohmann::json metricsJson(const Metrics& m) {
   return {
       {"scenario", m.scenario},
@@ -477,10 +480,10 @@ nlohmann::json metricsJson(const Metrics& m) {
       {"rcm_deviation_mm", {{"max", m.rcm_max_mm}, {"mean", m.rcm_mean_mm}, {"std", m.rcm_std_mm}}},
       {"rcm_deviation_true_mm", {{"max", m.rcm_true_max_mm}, {"mean", m.rcm_true_mean_mm}, {"std", m.rcm_true_std_mm}}},
       {"wall_force_n", {{"max", m.wall_force_max_n}, {"mean", m.wall_force_mean_n}}},
-      {"final_mpd_px", {{"mean", m.final_mpd_mean_px}, {"std", m.final_mpd_std_px}}},
-      {"final_mpd_breath_px", {{"median", m.final_mpd_breath_median_px}, {"max", m.final_mpd_breath_max_px},
+      {"final_mpd_px", {{"mean", orNull(m.final_mpd_mean_px)}, {"std", m.final_mpd_mean_px >= 0 ? nlohmann::json(m.final_mpd_std_px) : nullptr}}},
+      {"final_mpd_breath_px", {{"median", orNull(m.final_mpd_breath_median_px)}, {"max", orNull(m.final_mpd_breath_max_px)},
                                {"period_s", m.breath_period_s}}},
-      {"tip_deviation_mm", m.tip_deviation_mm},
+      {"tip_deviation_mm", orNull(m.tip_deviation_mm)},
       {"joint_deviation_deg", {{"mean", m.joint_deviation_mean_deg}, {"std", m.joint_deviation_std_deg}}},
       {"camera_motion_mm", m.camera_motion_mm},
       {"camera_rotation_deg", m.camera_rotation_deg},

@@ -1,0 +1,295 @@
+// `pivot evaluate`: Monte-Carlo evaluation of the clinical scenarios. N seeded trials per scenario, each a
+// child process `pivot scenario NAME --seed S …` (J at a time), summarised with Wilson intervals and
+// percentiles (apps/scenario/evaluation.hpp). A child that fails, crashes or hangs is a failed trial.
+#include "cli_checks.hpp"
+#include "command.hpp"
+
+#include "evaluation.hpp"
+#include "scenario.hpp"
+
+#include <pivot/sim/conditions.hpp>
+
+#include <nlohmann/json.hpp>
+
+#include <fcntl.h>
+#include <signal.h>
+#include <spawn.h>
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <chrono>
+#include <cstdio>
+#include <cstring>
+#include <filesystem>
+#include <fstream>
+#include <memory>
+#include <sstream>
+#include <thread>
+
+extern char** environ;
+
+namespace pivot::apps {
+namespace {
+namespace fs = std::filesystem;
+using Clock = std::chrono::steady_clock;
+
+struct EvaluateOptions {
+  int trials = 0;
+  int jobs = 2;
+  std::string conditions = "realistic";
+  std::string scenarios;  // comma list; empty = all
+  std::uint64_t seed0 = 1;
+  std::string out;
+  bool trocar_following = false;
+  std::vector<std::string> overrides;
+  double trial_timeout_s = 900.0;
+};
+
+std::string quoted(const std::string& s) {
+  if (!s.empty() && s.find_first_of(" \t'\"\\$;&|<>()*?") == std::string::npos) return s;
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+std::string readFile(const fs::path& p) {
+  std::ifstream in(p);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+std::string lastLine(const fs::path& log) {
+  std::ifstream in(log);
+  std::string line, last;
+  while (std::getline(in, line)) {
+    if (line.find_first_not_of(" \t\r") != std::string::npos) last = line;
+  }
+  return last;
+}
+
+std::string clockText(double seconds) {
+  const int s = static_cast<int>(seconds + 0.5);
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%d:%02d:%02d", s / 3600, s / 60 % 60, s % 60);
+  return buf;
+}
+
+struct Job {
+  evaluation::Trial trial;
+  std::vector<std::string> argv;  // of the child, argv[0] = "pivot"
+  fs::path trial_dir, log;
+};
+
+struct Running {
+  pid_t pid = -1;
+  std::size_t job = 0;
+  Clock::time_point start;
+  bool timed_out = false;
+};
+
+pid_t spawn(const std::string& exe, const Job& job) {
+  posix_spawn_file_actions_t actions;
+  posix_spawn_file_actions_init(&actions);
+  posix_spawn_file_actions_addopen(&actions, STDOUT_FILENO, job.log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+  posix_spawn_file_actions_adddup2(&actions, STDOUT_FILENO, STDERR_FILENO);
+  posix_spawn_file_actions_addclose(&actions, STDIN_FILENO);
+  std::vector<char*> argv;
+  for (const std::string& a : job.argv) argv.push_back(const_cast<char*>(a.c_str()));
+  argv.push_back(nullptr);
+  pid_t pid = -1;
+  const int rc = posix_spawn(&pid, exe.c_str(), &actions, nullptr, argv.data(), environ);
+  posix_spawn_file_actions_destroy(&actions);
+  if (rc != 0) throw std::runtime_error("cannot start '" + exe + "': " + std::strerror(rc));
+  return pid;
+}
+
+// The trial's result from the child's exit status and what it wrote.
+void finish(Job& job, int status, bool timed_out, double wall_s, double timeout_s) {
+  evaluation::Trial& t = job.trial;
+  t.wall_time_s = wall_s;
+  const fs::path metrics = job.trial_dir / t.scenario / "metrics.json";
+  bool reported_success = false;
+  if (fs::exists(metrics)) {
+    try {
+      const std::string text = readFile(metrics);
+      t.metrics = evaluation::flattenMetrics(text);
+      reported_success = nlohmann::json::parse(text).value("success", false);
+    } catch (const std::exception& e) {
+      t.reason = std::string("unreadable metrics.json: ") + e.what();
+    }
+  }
+  std::string failure;
+  if (fs::exists(job.trial_dir / t.scenario / "run.json")) {
+    try {
+      failure = nlohmann::json::parse(readFile(job.trial_dir / t.scenario / "run.json")).value("failure", "");
+    } catch (const std::exception&) {
+    }
+  }
+  if (timed_out) {
+    t.exit_code = -1;
+    t.reason = "timed out after " + std::to_string(static_cast<int>(timeout_s)) + " s (killed)";
+  } else if (WIFSIGNALED(status)) {
+    t.exit_code = -1;
+    t.reason = std::string("crashed: signal ") + std::to_string(WTERMSIG(status)) + " (" + strsignal(WTERMSIG(status)) + ")";
+  } else {
+    t.exit_code = WEXITSTATUS(status);
+    if (t.exit_code == 0 && reported_success) {
+      t.success = true;
+      t.reason.clear();
+    } else if (t.reason.empty()) {
+      if (!failure.empty()) {
+        t.reason = failure;
+      } else if (t.exit_code == 2 && !t.metrics.empty()) {
+        t.reason = "limit violations: " + std::to_string(static_cast<int>(t.metrics["limit_violations"]));
+      } else {
+        const std::string last = lastLine(job.log);
+        t.reason = "exit status " + std::to_string(t.exit_code) + (last.empty() ? "" : ": " + last);
+      }
+    }
+  }
+}
+
+int runEvaluate(const EvaluateOptions& o) {
+  std::vector<std::string> names;
+  if (o.scenarios.empty() || o.scenarios == "all") {
+    for (scenario::Kind k : scenario::allKinds()) names.emplace_back(scenario::name(k));
+  } else {
+    std::stringstream in(o.scenarios);
+    for (std::string n; std::getline(in, n, ',');) {
+      if (n.empty()) continue;
+      scenario::kindFromName(n);  // throws with the list of names
+      names.push_back(n);
+    }
+    if (names.empty()) throw std::invalid_argument("--scenarios: no scenario named");
+  }
+  // Bad conditions would fail every child: refuse them here, with the simulator's message.
+  {
+    sim::Conditions c = sim::loadConditions(o.conditions);
+    for (const std::string& a : o.overrides) sim::applyConditionOverride(c, a);
+  }
+  const fs::path out(o.out);
+  fs::create_directories(out / "trials");
+  const std::string exe = fs::read_symlink("/proc/self/exe").string();
+
+  evaluation::Setup setup;
+  setup.conditions = o.conditions;
+  setup.trocar_following = o.trocar_following;
+  setup.trials_per_scenario = o.trials;
+  setup.seed0 = o.seed0;
+  setup.jobs = o.jobs;
+  setup.scenarios = names;
+  std::string common;  // the options every trial shares, as typed
+  common += " --conditions " + quoted(o.conditions);
+  if (o.trocar_following) common += " --trocar-following";
+  for (const std::string& a : o.overrides) common += " --set " + quoted(a);
+  setup.command_line = "pivot evaluate --trials " + std::to_string(o.trials) + " --jobs " + std::to_string(o.jobs) +
+                       " --scenarios " + [&] {
+                         std::string l;
+                         for (const std::string& n : names) l += (l.empty() ? "" : ",") + n;
+                         return l;
+                       }() + " --seed0 " + std::to_string(o.seed0) + common + " --out " + quoted(o.out);
+
+  // Seed-major order: a cut-short run still covers every scenario evenly.
+  std::vector<Job> jobs;
+  for (int k = 0; k < o.trials; ++k) {
+    const std::uint64_t seed = o.seed0 + static_cast<std::uint64_t>(k);
+    for (const std::string& name : names) {
+      Job j;
+      j.trial.scenario = name;
+      j.trial.seed = seed;
+      j.trial_dir = out / "trials" / (name + "_" + std::to_string(seed));
+      j.log = out / "trials" / (name + "_" + std::to_string(seed) + ".log");
+      j.argv = {"pivot", "scenario", name, "--seed", std::to_string(seed), "--conditions", o.conditions, "--out",
+                j.trial_dir.string(), "--quiet", "--no-figures"};
+      if (o.trocar_following) j.argv.emplace_back("--trocar-following");
+      for (const std::string& a : o.overrides) {
+        j.argv.emplace_back("--set");
+        j.argv.push_back(a);
+      }
+      j.trial.command = "pivot scenario " + name + " --seed " + std::to_string(seed) + common + " --out results/";
+      jobs.push_back(std::move(j));
+    }
+  }
+
+  const auto t0 = Clock::now();
+  const auto seconds = [](Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); };
+  std::vector<evaluation::Trial> done;
+  std::vector<Running> running;
+  std::size_t next = 0;
+  std::fprintf(stderr, "pivot evaluate: %zu trials (%zu scenarios x %d seeds from %llu), %d at a time -> %s\n", jobs.size(),
+               names.size(), o.trials, static_cast<unsigned long long>(o.seed0), o.jobs, o.out.c_str());
+  while (next < jobs.size() || !running.empty()) {
+    while (running.size() < static_cast<std::size_t>(o.jobs) && next < jobs.size()) {
+      fs::remove_all(jobs[next].trial_dir);
+      running.push_back({spawn(exe, jobs[next]), next, Clock::now(), false});
+      ++next;
+    }
+    bool reaped = false;
+    for (auto it = running.begin(); it != running.end();) {
+      int status = 0;
+      const pid_t r = waitpid(it->pid, &status, WNOHANG);
+      if (r == 0) {
+        if (!it->timed_out && seconds(it->start, Clock::now()) > o.trial_timeout_s) {
+          kill(it->pid, SIGKILL);
+          it->timed_out = true;
+        }
+        ++it;
+        continue;
+      }
+      Job& job = jobs[it->job];
+      if (r < 0) status = 0x7f00;  // cannot happen for our own child; recorded as a failure
+      finish(job, status, it->timed_out, seconds(it->start, Clock::now()), o.trial_timeout_s);
+      done.push_back(job.trial);
+      const double elapsed = seconds(t0, Clock::now());
+      const double eta = elapsed / static_cast<double>(done.size()) * static_cast<double>(jobs.size() - done.size());
+      std::fprintf(stderr, "[%zu/%zu] %s seed %llu: %s (%.1f s)  elapsed %s, ETA %s\n", done.size(), jobs.size(),
+                   job.trial.scenario.c_str(), static_cast<unsigned long long>(job.trial.seed),
+                   job.trial.success ? "success" : ("FAILED: " + job.trial.reason).c_str(), job.trial.wall_time_s,
+                   clockText(elapsed).c_str(), clockText(eta).c_str());
+      it = running.erase(it);
+      reaped = true;
+    }
+    if (reaped) {  // the outputs are current after every trial: a run cut short still has its summary
+      setup.wall_time_s = seconds(t0, Clock::now());
+      evaluation::writeOutputs(done, setup, out.string());
+    } else {
+      std::this_thread::sleep_for(std::chrono::milliseconds(100));
+    }
+  }
+  setup.wall_time_s = seconds(t0, Clock::now());
+  evaluation::writeOutputs(done, setup, out.string());
+  int ok = 0;
+  for (const evaluation::Trial& t : done) ok += t.success ? 1 : 0;
+  std::fprintf(stderr, "%d of %zu trials succeeded in %s (%.2f trials/min) -> %s/summary.json, trials.csv, report.md\n", ok,
+               done.size(), clockText(setup.wall_time_s).c_str(), static_cast<double>(done.size()) / (setup.wall_time_s / 60.0),
+               o.out.c_str());
+  std::printf("%s", evaluation::reportMarkdown(done, setup).c_str());
+  return ok == static_cast<int>(done.size()) ? 0 : 2;
+}
+
+const Command evaluate_command{
+    "evaluate", "Monte-Carlo evaluation: N seeded trials per scenario in worker processes, success rates and metric percentiles",
+    [](CLI::App& app) -> RunFunction {
+      auto o = std::make_shared<EvaluateOptions>();
+      app.add_option("--trials", o->trials, "trials (seeds) per scenario")->required()->check(CLI::Range(1, 100000));
+      app.add_option("--jobs", o->jobs, "trials run at a time (child processes)")->check(CLI::Range(1, 256))->capture_default_str();
+      app.add_option("--conditions", o->conditions, "the simulated world: ideal, realistic, harsh, or a conditions YAML file")
+          ->capture_default_str();
+      app.add_option("--scenarios", o->scenarios,
+                     "comma-separated scenarios (any-to-any, tool-motion, reposition-cw, reposition-ccw, reposition-tilt; default all)");
+      app.add_option("--seed0", o->seed0, "first seed; trial k runs seed seed0 + k")->capture_default_str();
+      app.add_option("--out", o->out, "results folder: summary.json, trials.csv, report.md, hist_*.png, trials/")->required();
+      app.add_flag("--trocar-following", o->trocar_following, "run every trial with trocar following (pivot scenario --trocar-following)");
+      app.add_option("--set", o->overrides, "override one condition in every trial, e.g. --set patient.port_amplitude_m=0.003 (repeatable)");
+      app.add_option("--trial-timeout", o->trial_timeout_s, "wall-clock seconds before a trial is killed and counted as failed")
+          ->check(finiteIn(1.0, 86400.0))
+          ->capture_default_str();
+      app.footer(
+          "Each trial is reproducible with the command listed in report.md (pivot scenario NAME --seed S --conditions C).\n"
+          "Exit status: 0 when every trial succeeded, 2 when one failed, 1 on an error.");
+      return [o] { return runEvaluate(*o); };
+    }};
+
+}  // namespace
+}  // namespace pivot::apps

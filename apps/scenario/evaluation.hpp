@@ -1,0 +1,76 @@
+#pragma once
+/// @file
+/// `pivot evaluate`'s statistics and outputs: N seeded trials per scenario (each one `pivot scenario`
+/// child process) summarised as success rates with Wilson intervals and percentiles of every metric,
+/// written as summary.json, trials.csv, report.md and histogram PNGs.
+///
+///   std::vector<evaluation::Trial> trials = …;          // one per child, metrics from its metrics.json
+///   evaluation::writeOutputs(trials, setup, "results/eval");
+
+#include <cstdint>
+#include <map>
+#include <string>
+#include <vector>
+
+namespace pivot::evaluation {
+
+/// A two-sided confidence interval of a proportion.
+struct Interval {
+  double low = 0.0, high = 1.0;
+};
+
+/// Wilson score interval of @p successes out of @p trials at the normal quantile @p z (1.96: 95 %).
+/// trials = 0 gives [0, 1]. @throws std::invalid_argument when successes ∉ [0, trials] or z ≤ 0.
+Interval wilsonInterval(int successes, int trials, double z = 1.959963984540054);
+
+/// The @p p-th percentile (p ∈ [0, 100]) by linear interpolation between closest ranks (the
+/// "type 7" definition of R and NumPy's default): rank (n − 1) p / 100. NaN for no values; NaNs in
+/// @p values are ignored. @throws std::invalid_argument for p outside [0, 100].
+double percentile(std::vector<double> values, double p);
+
+/// The numeric leaves of a metrics.json, flattened with dots ("rcm_deviation_true_mm.max"); booleans,
+/// strings, arrays and the seed are left out. @throws std::runtime_error when @p json_text is not JSON.
+std::map<std::string, double> flattenMetrics(const std::string& json_text);
+
+/// One trial: a child process `pivot scenario SCENARIO --seed SEED …`.
+struct Trial {
+  std::string scenario;
+  std::uint64_t seed = 0;
+  bool success = false;
+  std::string reason;          ///< why it failed (the scenario's failure, an exit status, a signal); "" on success
+  int exit_code = -1;          ///< the child's exit status (−1 when killed by a signal)
+  double wall_time_s = 0.0;
+  std::string command;         ///< the command that reproduces it
+  std::map<std::string, double> metrics;  ///< flattened metrics.json (empty when the child wrote none)
+};
+
+/// What was run, for the outputs' headers.
+struct Setup {
+  std::string conditions = "realistic";
+  bool trocar_following = false;
+  int trials_per_scenario = 0;
+  std::uint64_t seed0 = 1;
+  int jobs = 1;
+  std::vector<std::string> scenarios;
+  std::string command_line;    ///< how evaluate was called
+  double wall_time_s = 0.0;    ///< the whole evaluation
+};
+
+/// The metrics that get a histogram and a column in report.md's table: key, title, unit.
+struct ReportedMetric {
+  std::string key, title, unit;
+};
+const std::vector<ReportedMetric>& reportedMetrics();
+
+/// summary.json's text: per scenario trials, successes, success_rate, success_rate_ci95 [low, high],
+/// failures [{seed, reason, command}] and, per metric, {p50, p95, max} over the trials that wrote metrics.
+std::string summaryJson(const std::vector<Trial>& trials, const Setup& setup);
+/// trials.csv: one row per trial, one column per metric (the union over trials; empty when missing).
+std::string trialsCsv(const std::vector<Trial>& trials);
+/// report.md: the table, every failure with its seed, reason and reproducing command, the figures.
+std::string reportMarkdown(const std::vector<Trial>& trials, const Setup& setup);
+/// Writes summary.json, trials.csv, report.md and hist_<metric>.png (OpenCV drawing) into @p dir.
+/// @throws std::runtime_error when a file cannot be written.
+void writeOutputs(const std::vector<Trial>& trials, const Setup& setup, const std::string& dir);
+
+}  // namespace pivot::evaluation
