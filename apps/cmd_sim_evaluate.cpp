@@ -18,6 +18,7 @@
 #include <unistd.h>
 
 #include <chrono>
+#include <csignal>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
@@ -74,6 +75,10 @@ std::string clockText(double seconds) {
   std::snprintf(buf, sizeof buf, "%d:%02d:%02d", s / 3600, s / 60 % 60, s % 60);
   return buf;
 }
+
+// SIGINT / SIGTERM: stop starting trials, kill the running ones, write the outputs of those done.
+volatile std::sig_atomic_t g_stop = 0;
+extern "C" void onEvaluateStopSignal(int) { g_stop = 1; }
 
 struct Job {
   evaluation::Trial trial;
@@ -172,7 +177,7 @@ int runEvaluate(const EvaluateOptions& o) {
   fs::create_directories(out / "trials");
   const std::string exe = fs::read_symlink("/proc/self/exe").string();
 
-  evaluation::Setup setup;
+  evaluation::EvaluationSetup setup;
   setup.conditions = o.conditions;
   setup.trocar_following = o.trocar_following;
   setup.trials_per_scenario = o.trials;
@@ -219,8 +224,22 @@ int runEvaluate(const EvaluateOptions& o) {
   std::size_t next = 0;
   std::fprintf(stderr, "pivot evaluate: %zu trials (%zu scenarios x %d seeds from %llu), %d at a time -> %s\n", jobs.size(),
                names.size(), o.trials, static_cast<unsigned long long>(o.seed0), o.jobs, o.out.c_str());
+  struct sigaction stop_action {};
+  stop_action.sa_handler = onEvaluateStopSignal;
+  sigemptyset(&stop_action.sa_mask);
+  sigaction(SIGINT, &stop_action, nullptr);
+  sigaction(SIGTERM, &stop_action, nullptr);
+  bool cut_short = false;
   while (next < jobs.size() || !running.empty()) {
-    while (running.size() < static_cast<std::size_t>(o.jobs) && next < jobs.size()) {
+    if (g_stop && !cut_short) {  // killed trials are not counted: the summary holds the finished ones
+      cut_short = true;
+      std::fprintf(stderr, "pivot evaluate: stopped; killing %zu running trials\n", running.size());
+      for (const Running& r : running) kill(r.pid, SIGKILL);
+      for (const Running& r : running) waitpid(r.pid, nullptr, 0);
+      running.clear();
+      break;
+    }
+    while (!g_stop && running.size() < static_cast<std::size_t>(o.jobs) && next < jobs.size()) {
       fs::remove_all(jobs[next].trial_dir);
       running.push_back({spawn(exe, jobs[next]), next, Clock::now(), false});
       ++next;
@@ -261,6 +280,10 @@ int runEvaluate(const EvaluateOptions& o) {
   evaluation::writeOutputs(done, setup, out.string());
   int ok = 0;
   for (const evaluation::Trial& t : done) ok += t.success ? 1 : 0;
+  if (cut_short) {
+    std::fprintf(stderr, "pivot evaluate: cut short after %zu of %zu trials (outputs cover those)\n", done.size(), jobs.size());
+    return 130;
+  }
   std::fprintf(stderr, "%d of %zu trials succeeded in %s (%.2f trials/min) -> %s/summary.json, trials.csv, report.md\n", ok,
                done.size(), clockText(setup.wall_time_s).c_str(), static_cast<double>(done.size()) / (setup.wall_time_s / 60.0),
                o.out.c_str());

@@ -10,6 +10,7 @@
 #include <pivot/robot/endoscope.hpp>
 #include <pivot/runtime/runtime.hpp>
 #include <pivot/sim/backend.hpp>
+#include <pivot/sim/conditions.hpp>
 
 #include "../test/runtime/fake_ports.hpp"
 #include "../test/servo/synthetic_frames.hpp"
@@ -72,12 +73,14 @@ BENCHMARK(BM_RuntimeControlTick)->Arg(7)->Arg(6)->Unit(benchmark::kMicrosecond);
 // ---------------------------------------------------------------------------------------------------------
 // A scene with one stored view (7 cm inserted) and the scope turned away from it by 8°.
 struct Loop {
-  Loop(vision::Detector detector, double latency_s) {
+  /// @param realistic the default realistic conditions (true) or the ideal world
+  Loop(vision::Detector detector, double latency_s, bool realistic = true) {
     servo::SessionParams params;
     params.homography.detector = detector;
     runtime::RuntimeOptions options;
     options.vision_latency_s = latency_s;
     sim::BackendOptions sim_options;
+    if (!realistic) sim_options.sim.conditions = sim::loadConditions("ideal");
     ports = sim::makeBackends(sim_options);
     rt = std::make_unique<runtime::Runtime>(model, robot::tiltEndoscope(), ports, params, options);
     rt->start();
@@ -110,12 +113,13 @@ void BM_ClosedLoopServo(benchmark::State& state) {
   cv::setNumThreads(1);
   const auto detector = static_cast<vision::Detector>(state.range(0));
   const double latency_s = 1e-3 * static_cast<double>(state.range(1));
+  const bool realistic = state.range(2) != 0;
   double simulated = 0, wall = 0, vision_work = 0;
   std::uint64_t frames = 0;
   int converged = 0;
   for (auto _ : state) {
     state.PauseTiming();
-    Loop loop(detector, latency_s);
+    Loop loop(detector, latency_s, realistic);
     if (!loop.rt->execute(0)) {
       state.SkipWithError("execute refused");
       return;
@@ -148,13 +152,17 @@ void BM_ClosedLoopServo(benchmark::State& state) {
   state.counters["frame_work_ms"] = 1e3 * vision_work / static_cast<double>(std::max<std::uint64_t>(1, frames));
   state.counters["servo_sim_s"] = simulated / static_cast<double>(state.iterations());
   state.counters["converged"] = static_cast<double>(converged) / static_cast<double>(state.iterations());
-  state.SetLabel(std::string(vision::toString(detector)) + ", image latency " + std::to_string(state.range(1)) + " ms");
+  state.SetLabel(std::string(vision::toString(detector)) + ", image latency " + std::to_string(state.range(1)) + " ms, " +
+                 (realistic ? "realistic" : "ideal"));
 }
+// Third argument: 1 = the realistic world (highlights, blur, AE, JPEG, the FRI arm, breathing), 0 = ideal; the
+// ratio of the two real-time factors of `pivot scenario`'s default (SIFT, 100 ms) is the cost of realism.
 BENCHMARK(BM_ClosedLoopServo)
-    ->Args({static_cast<int>(vision::Detector::Sift), 0})
-    ->Args({static_cast<int>(vision::Detector::Orb), 0})
-    ->Args({static_cast<int>(vision::Detector::Sift), 100})  // `pivot scenario`'s default
-    ->Args({static_cast<int>(vision::Detector::Orb), 100})
+    ->Args({static_cast<int>(vision::Detector::Sift), 0, 1})
+    ->Args({static_cast<int>(vision::Detector::Orb), 0, 1})
+    ->Args({static_cast<int>(vision::Detector::Sift), 100, 1})  // `pivot scenario`'s default
+    ->Args({static_cast<int>(vision::Detector::Sift), 100, 0})  // the same in the ideal world
+    ->Args({static_cast<int>(vision::Detector::Orb), 100, 1})
     ->Unit(benchmark::kMillisecond)
     ->Iterations(2);
 

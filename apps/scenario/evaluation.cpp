@@ -24,8 +24,9 @@ Interval wilsonInterval(int successes, int trials, double z) {
   const double n = trials, p = successes / n, z2 = z * z;
   const double centre = (p + z2 / (2 * n)) / (1 + z2 / n);
   const double half = z / (1 + z2 / n) * std::sqrt(p * (1 - p) / n + z2 / (4 * n * n));
-  // Clamp the rounding at the ends (p = 0 gives exactly low = 0 in exact arithmetic).
-  return {std::clamp(centre - half, 0.0, 1.0), std::clamp(centre + half, 0.0, 1.0)};
+  // In exact arithmetic low = 0 at k = 0 and high = 1 at k = n; rounding would leave ±1e-17 there.
+  return {successes == 0 ? 0.0 : std::clamp(centre - half, 0.0, 1.0),
+          successes == trials ? 1.0 : std::clamp(centre + half, 0.0, 1.0)};
 }
 
 double percentile(std::vector<double> values, double p) {
@@ -210,7 +211,7 @@ const std::vector<ReportedMetric>& reportedMetrics() {
   return metrics;
 }
 
-std::string summaryJson(const std::vector<Trial>& trials, const Setup& setup) {
+std::string summaryJson(const std::vector<Trial>& trials, const EvaluationSetup& setup) {
   nlohmann::json scenarios = nlohmann::json::object();
   const std::set<std::string> keys = metricKeys(trials);
   for (const std::string& name : scenariosOf(trials)) {
@@ -272,7 +273,7 @@ std::string trialsCsv(const std::vector<Trial>& trials) {
   return csv.str();
 }
 
-std::string reportMarkdown(const std::vector<Trial>& trials, const Setup& setup) {
+std::string reportMarkdown(const std::vector<Trial>& trials, const EvaluationSetup& setup) {
   std::ostringstream s;
   s << "# pivot evaluate: " << setup.trials_per_scenario << " trials per scenario, conditions `" << setup.conditions
     << "`, trocar following " << (setup.trocar_following ? "on" : "off") << "\n\n";
@@ -318,7 +319,7 @@ std::string reportMarkdown(const std::vector<Trial>& trials, const Setup& setup)
   return s.str();
 }
 
-void writeOutputs(const std::vector<Trial>& trials, const Setup& setup, const std::string& dir) {
+void writeOutputs(const std::vector<Trial>& trials, const EvaluationSetup& setup, const std::string& dir) {
   const fs::path d(dir);
   writeText(d / "summary.json", summaryJson(trials, setup));
   writeText(d / "trials.csv", trialsCsv(trials));

@@ -45,7 +45,7 @@ struct Trial {
 };
 
 /// What was run, for the outputs' headers.
-struct Setup {
+struct EvaluationSetup {
   std::string conditions = "realistic";
   bool trocar_following = false;
   int trials_per_scenario = 0;
@@ -64,13 +64,13 @@ const std::vector<ReportedMetric>& reportedMetrics();
 
 /// summary.json's text: per scenario trials, successes, success_rate, success_rate_ci95 [low, high],
 /// failures [{seed, reason, command}] and, per metric, {p50, p95, max} over the trials that wrote metrics.
-std::string summaryJson(const std::vector<Trial>& trials, const Setup& setup);
+std::string summaryJson(const std::vector<Trial>& trials, const EvaluationSetup& setup);
 /// trials.csv: one row per trial, one column per metric (the union over trials; empty when missing).
 std::string trialsCsv(const std::vector<Trial>& trials);
 /// report.md: the table, every failure with its seed, reason and reproducing command, the figures.
-std::string reportMarkdown(const std::vector<Trial>& trials, const Setup& setup);
+std::string reportMarkdown(const std::vector<Trial>& trials, const EvaluationSetup& setup);
 /// Writes summary.json, trials.csv, report.md and hist_<metric>.png (OpenCV drawing) into @p dir.
 /// @throws std::runtime_error when a file cannot be written.
-void writeOutputs(const std::vector<Trial>& trials, const Setup& setup, const std::string& dir);
+void writeOutputs(const std::vector<Trial>& trials, const EvaluationSetup& setup, const std::string& dir);
 
 }  // namespace pivot::evaluation

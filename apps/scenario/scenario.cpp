@@ -233,7 +233,12 @@ class Runner {
     m.wall_force_max_n = force.max;
     m.wall_force_mean_n = force.mean;
     if (outcome.state == SessionState::Converged && breath_period_s_ > 0) {
-      std::tie(m.final_mpd_breath_median_px, m.final_mpd_breath_max_px) = mpdOverOneBreath(goal);
+      const std::vector<double> mpd = mpdOverOneBreath(goal);
+      m.final_mpd_breath_frames = static_cast<int>(mpd.size());
+      if (!mpd.empty()) {
+        m.final_mpd_breath_median_px = median(mpd);
+        m.final_mpd_breath_max_px = *std::max_element(mpd.begin(), mpd.end());
+      }
     }
     m.vertex_switch_times_s = switch_times_;
     m.samples = std::move(samples_);
@@ -432,14 +437,15 @@ class Runner {
 
   // docs/method.md §periodic-convergence: after convergence the arm holds still for one breathing period
   // while the MPD of the live frames to the target view is measured (preprocessing and tracking as the
-  // session's, one analysis per vision latency as the servo's). @return {median, max}; {−1, −1} if no frame.
-  std::pair<double, double> mpdOverOneBreath(const servo::View& goal) {
+  // session's, one analysis per vision latency as the servo's). @return the MPD of each frame with a valid
+  // homography.
+  std::vector<double> mpdOverOneBreath(const servo::View& goal) {
     vision::Preprocessor preprocessor(runtime_.backends().camera->cameraModel(), runtime_.session().params().preprocess);
     vision::TrackerParams tracker_params;
     tracker_params.homography = runtime_.session().params().homography;
     vision::TargetTracker tracker(tracker_params);
-    if (!tracker.setTarget(goal.image, goal.features)) return {-1.0, -1.0};
     std::vector<double> mpd;
+    if (!tracker.setTarget(goal.image, goal.features)) return mpd;
     const double step = std::max(options_.vision_latency_s, 1.0 / runtime_.backends().camera->frameRate());
     const double end = runtime_.clock().now() + breath_period_s_;
     std::uint64_t last_sequence = ~std::uint64_t{0};
@@ -453,8 +459,7 @@ class Runner {
       const vision::HomographyResult h = tracker.update(processed.image);
       if (h.ok()) mpd.push_back(h.servo_mpd_px);
     }
-    if (mpd.empty()) return {-1.0, -1.0};
-    return {median(mpd), *std::max_element(mpd.begin(), mpd.end())};
+    return mpd;
   }
 
   Kind kind_;
@@ -482,7 +487,7 @@ nlohmann::json metricsJson(const Metrics& m) {
       {"wall_force_n", {{"max", m.wall_force_max_n}, {"mean", m.wall_force_mean_n}}},
       {"final_mpd_px", {{"mean", orNull(m.final_mpd_mean_px)}, {"std", m.final_mpd_mean_px >= 0 ? nlohmann::json(m.final_mpd_std_px) : nullptr}}},
       {"final_mpd_breath_px", {{"median", orNull(m.final_mpd_breath_median_px)}, {"max", orNull(m.final_mpd_breath_max_px)},
-                               {"period_s", m.breath_period_s}}},
+                               {"period_s", m.breath_period_s}, {"frames", m.final_mpd_breath_frames}}},
       {"tip_deviation_mm", orNull(m.tip_deviation_mm)},
       {"joint_deviation_deg", {{"mean", m.joint_deviation_mean_deg}, {"std", m.joint_deviation_std_deg}}},
       {"camera_motion_mm", m.camera_motion_mm},

@@ -82,6 +82,7 @@ struct Metrics {
   /// frames of one breathing period after convergence, the arm holding still; −1 without breathing or
   /// convergence (then only final_mpd_mean_px applies).
   double final_mpd_breath_median_px = -1, final_mpd_breath_max_px = -1;
+  int final_mpd_breath_frames = 0;     ///< frames with a valid homography over that breath
   double breath_period_s = 0;          ///< the breathing period of the world (0: no breathing)
   /// Camera position at convergence vs. the pose that gives the target view there (relative to the
   /// phantom, which moves with repositioning and breathing).

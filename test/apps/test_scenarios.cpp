@@ -30,6 +30,7 @@ TEST(Scenario, AnyToAnyConvergesAccuratelyAboutTheTrocar) {
   EXPECT_TRUE(m.success) << m.failure;
   EXPECT_GE(m.path_length, 2);
   EXPECT_LT(m.rcm_max_mm, 1.0);
+  EXPECT_LT(m.rcm_true_max_mm, 1.0);
   EXPECT_GE(m.final_mpd_mean_px, 0.0);
   EXPECT_LT(m.final_mpd_mean_px, 1.5);
   EXPECT_LT(m.tip_deviation_mm, 1.0);
@@ -64,27 +65,63 @@ TEST(Scenario, AnyToAnyOnTheSixJointUr5e) {
   ASSERT_FALSE(m.samples.empty());
   EXPECT_EQ(m.samples.front().q.size(), 6);
   EXPECT_GE(m.path_length, 2);
-  EXPECT_LT(m.rcm_max_mm, 3.0);
+  EXPECT_LT(m.rcm_true_max_mm, 3.0);
   EXPECT_GE(m.final_mpd_mean_px, 0.0);
   EXPECT_LT(m.final_mpd_mean_px, 1.5);
   EXPECT_LT(m.tip_deviation_mm, 3.0);
   EXPECT_EQ(m.limit_violations, 0);
 }
 
-// The default world: the servo converges through the errors of real hardware and a breathing patient. The
-// true RCM deviation (true shaft to the true, moving port) and the tip deviation are bounded by the port's
-// and organs' 2 mm breathing amplitude, which the fixed RCM of the paper does not follow.
-TEST(Scenario, RealisticWorldAnyToAnyConverges) {
+// The default world: the servo converges through the errors of real hardware and a breathing patient, with
+// the paper's fixed RCM and with trocar following (the same seeded run). The paper's RCM deviation (model
+// shaft to the controller's x_trocar) and the true one (true shaft to the true, breathing port) are both
+// reported; with the fixed RCM the true one is dominated by the port's 2 mm breathing, which trocar
+// following tracks from the measured external torques: the true deviation and the wall force both fall.
+TEST(Scenario, RealisticWorldAnyToAnyConvergesAndTrocarFollowingLowersTheTrueRcmDeviation) {
   Options o = ciOptions();
   o.conditions = "realistic";
-  const Metrics m = run(Kind::AnyToAny, o);
-  print(m);
-  EXPECT_TRUE(m.success) << m.failure;
-  EXPECT_EQ(m.limit_violations, 0);
-  EXPECT_GE(m.final_mpd_mean_px, 0.0);
-  EXPECT_LT(m.final_mpd_mean_px, 1.5);
-  EXPECT_LT(m.rcm_max_mm, 3.0);
-  EXPECT_LT(m.tip_deviation_mm, 3.0);
+  const Metrics fixed = run(Kind::AnyToAny, o);
+  print(fixed);
+  o.trocar_following = true;
+  const Metrics following = run(Kind::AnyToAny, o);
+  print(following);
+  for (const Metrics* m : {&fixed, &following}) {
+    EXPECT_TRUE(m->success) << m->failure;
+    EXPECT_EQ(m->limit_violations, 0);
+    EXPECT_GE(m->final_mpd_mean_px, 0.0);
+    EXPECT_LT(m->final_mpd_mean_px, 1.5);
+    EXPECT_LT(m->rcm_true_max_mm, 3.0);
+    EXPECT_LT(m->tip_deviation_mm, 3.0);
+    // Both RCM metrics measured, and they differ: the model's is not the truth.
+    EXPECT_GT(m->rcm_true_mean_mm, 0.0);
+    EXPECT_GT(m->wall_force_mean_n, 0.0);
+    EXPECT_NE(m->rcm_mean_mm, m->rcm_true_mean_mm);
+    // Convergence over a breath (docs/method.md §periodic-convergence): one 5 s period at 12 /min observed
+    // after convergence, one analysed frame per 0.1 s of vision latency.
+    EXPECT_DOUBLE_EQ(m->breath_period_s, 5.0);
+    EXPECT_GE(m->final_mpd_breath_frames, 40);
+    EXPECT_GE(m->final_mpd_breath_median_px, 0.0);
+    EXPECT_GE(m->final_mpd_breath_max_px, m->final_mpd_breath_median_px);
+  }
+  // With the fixed RCM the model sees almost no deviation while the truth is off by the breathing.
+  EXPECT_LT(fixed.rcm_mean_mm, 0.5 * fixed.rcm_true_mean_mm);
+  EXPECT_FALSE(fixed.trocar_following);
+  EXPECT_TRUE(following.trocar_following);
+  EXPECT_LT(following.rcm_true_mean_mm, 0.7 * fixed.rcm_true_mean_mm);
+  EXPECT_LT(following.rcm_true_max_mm, fixed.rcm_true_max_mm);
+  EXPECT_LT(following.wall_force_mean_n, 0.7 * fixed.wall_force_mean_n);
+  EXPECT_LT(following.wall_force_max_n, fixed.wall_force_max_n);
+
+  // metrics.json carries both metrics, the wall force, the conditions and the following flag.
+  const std::string json = metricsJsonText(following);
+  for (const char* key : {"\"rcm_deviation_mm\"", "\"rcm_deviation_true_mm\"", "\"wall_force_n\"", "\"conditions\": \"realistic\"",
+                          "\"trocar_following\": true", "\"final_mpd_breath_px\"", "\"median\""}) {
+    EXPECT_NE(json.find(key), std::string::npos) << key << " missing from\n" << json;
+  }
+  // The printed table shows both RCM deviations.
+  const std::string table = summaryTable({following});
+  EXPECT_NE(table.find("RCM dev. (model, paper)"), std::string::npos);
+  EXPECT_NE(table.find("RCM dev. (true)"), std::string::npos);
 }
 
 // Simulated time and seeds make a run repeatable to the bit: the same numbers on a slow and a fast machine.
@@ -100,6 +137,11 @@ TEST(Scenario, SameSeedGivesTheSameRun) {
   }
   EXPECT_EQ(a.tip_deviation_mm, b.tip_deviation_mm);
   EXPECT_EQ(a.final_mpd_mean_px, b.final_mpd_mean_px);
+  // Without breathing (the ideal world) there is no breath to observe: the paper's final MPD alone.
+  EXPECT_EQ(a.breath_period_s, 0.0);
+  EXPECT_EQ(a.final_mpd_breath_frames, 0);
+  EXPECT_EQ(a.final_mpd_breath_median_px, -1.0);
+  EXPECT_NE(metricsJsonText(a).find("\"median\": null"), std::string::npos);
 }
 
 // The session's gain scale is chosen for image latency: twice the default latency (0.2 s of image
@@ -112,6 +154,7 @@ TEST(Scenario, AnyToAnyToleratesTwiceTheImageLatency) {
   EXPECT_TRUE(m.success) << m.failure;
   EXPECT_LT(m.tip_deviation_mm, 1.0);
   EXPECT_LT(m.rcm_max_mm, 1.0);
+  EXPECT_LT(m.rcm_true_max_mm, 1.0);
 }
 
 }  // namespace

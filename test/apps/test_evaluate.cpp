@@ -1,0 +1,111 @@
+// `pivot evaluate` end to end: the real binary runs seeded trials as child processes and writes
+// summary.json, trials.csv, report.md and the histograms; a child that hangs is a failed trial, not a
+// crash of evaluate.
+#include <gtest/gtest.h>
+#include <nlohmann/json.hpp>
+
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+
+namespace {
+namespace fs = std::filesystem;
+
+struct CliRun {
+  int exit_code = -1;
+  std::string output;
+};
+
+CliRun pivot(const std::string& arguments) {
+  CliRun run;
+  const std::string command = std::string("'") + PIVOT_BINARY + "' " + arguments + " 2>&1 < /dev/null";
+  FILE* pipe = ::popen(command.c_str(), "r");
+  if (!pipe) return run;
+  std::array<char, 4096> buffer{};
+  while (std::fgets(buffer.data(), buffer.size(), pipe)) run.output += buffer.data();
+  const int status = ::pclose(pipe);
+  run.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
+  return run;
+}
+
+std::string read(const fs::path& p) {
+  std::ifstream in(p);
+  std::stringstream s;
+  s << in.rdbuf();
+  return s.str();
+}
+
+fs::path tempDir(const std::string& name) {
+  const fs::path d = fs::temp_directory_path() / ("pivot-evaluate-" + std::to_string(::getpid()) + "-" + name);
+  fs::remove_all(d);
+  return d;
+}
+
+TEST(Evaluate, TwoTrialsOfTheShortestScenarioWriteEveryOutput) {
+  const fs::path dir = tempDir("two");
+  const CliRun r = pivot("evaluate --trials 2 --jobs 2 --scenarios any-to-any --seed0 3 --out '" + dir.string() + "'");
+  std::fprintf(stderr, "%s", r.output.c_str());
+  ASSERT_TRUE(r.exit_code == 0 || r.exit_code == 2) << r.output;
+  EXPECT_NE(r.output.find("ETA"), std::string::npos);  // progress
+  const nlohmann::json summary = nlohmann::json::parse(read(dir / "summary.json"));
+  EXPECT_EQ(summary["conditions"], "realistic");
+  EXPECT_EQ(summary["trocar_following"], false);
+  const nlohmann::json& s = summary["scenarios"]["any-to-any"];
+  EXPECT_EQ(s["trials"], 2);
+  EXPECT_EQ(s["successes"].get<int>() == 2, r.exit_code == 0);
+  EXPECT_EQ(s["success_rate_ci95"].size(), 2u);
+  EXPECT_EQ(s["failures"].size(), 2u - s["successes"].get<std::size_t>());
+  for (const char* key : {"rcm_deviation_true_mm.max", "rcm_deviation_mm.max", "wall_force_n.max", "final_mpd_px.mean",
+                          "tip_deviation_mm", "execution_time_s", "limit_violations"}) {
+    ASSERT_TRUE(s["metrics"].contains(key)) << key;
+    for (const char* p : {"p50", "p95", "max"}) EXPECT_TRUE(s["metrics"][key][p].is_number()) << key << " " << p;
+  }
+  const std::string csv = read(dir / "trials.csv");
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 3);
+  EXPECT_NE(csv.find("any-to-any,3,"), std::string::npos);
+  EXPECT_NE(csv.find("any-to-any,4,"), std::string::npos);
+  const std::string report = read(dir / "report.md");
+  EXPECT_NE(report.find("| any-to-any |"), std::string::npos);
+  for (const char* png : {"hist_rcm_deviation_true_mm_max.png", "hist_wall_force_n_max.png", "hist_final_mpd_px_mean.png",
+                          "hist_tip_deviation_mm.png", "hist_execution_time_s.png"}) {
+    EXPECT_GT(fs::file_size(dir / png), 1000u) << png;
+  }
+  EXPECT_TRUE(fs::exists(dir / "trials" / "any-to-any_3" / "any-to-any" / "metrics.json"));
+  fs::remove_all(dir);
+}
+
+TEST(Evaluate, AHungTrialIsAFailedTrialWithItsReason) {
+  const fs::path dir = tempDir("hung");
+  const CliRun r = pivot("evaluate --trials 1 --scenarios reposition-tilt --trial-timeout 1 --out '" + dir.string() + "'");
+  EXPECT_EQ(r.exit_code, 2) << r.output;
+  const nlohmann::json summary = nlohmann::json::parse(read(dir / "summary.json"));
+  const nlohmann::json& s = summary["scenarios"]["reposition-tilt"];
+  EXPECT_EQ(s["trials"], 1);
+  EXPECT_EQ(s["successes"], 0);
+  ASSERT_EQ(s["failures"].size(), 1u);
+  EXPECT_NE(s["failures"][0]["reason"].get<std::string>().find("timed out"), std::string::npos);
+  EXPECT_NE(s["failures"][0]["command"].get<std::string>().find("pivot scenario reposition-tilt --seed 1 --conditions realistic"),
+            std::string::npos);
+  EXPECT_NE(read(dir / "report.md").find("reposition-tilt, seed 1: timed out"), std::string::npos);
+  fs::remove_all(dir);
+}
+
+TEST(Evaluate, BadInputIsAClearError) {
+  const fs::path dir = tempDir("bad");
+  CliRun r = pivot("evaluate --trials 1 --conditions no-such-world --out '" + dir.string() + "'");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.output.find("no-such-world"), std::string::npos) << r.output;
+  r = pivot("evaluate --trials 1 --scenarios any-to-any,nope --out '" + dir.string() + "'");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.output.find("unknown scenario 'nope'"), std::string::npos) << r.output;
+  r = pivot("evaluate --trials 0 --out '" + dir.string() + "'");
+  EXPECT_NE(r.exit_code, 0);
+  fs::remove_all(dir);
+}
+
+}  // namespace

@@ -1,0 +1,122 @@
+// `pivot evaluate`'s statistics (apps/scenario/evaluation.hpp): the Wilson score interval against
+// published values, percentiles against NumPy's default definition, metrics.json flattening and the
+// outputs' keys.
+#include "evaluation.hpp"
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <random>
+#include <stdexcept>
+
+namespace pivot::evaluation {
+namespace {
+
+TEST(EvaluationWilson, MatchesNewcombesWorkedExamples) {
+  // Newcombe (1998), Statistics in Medicine 17:857, Table I, method 3 (score interval without continuity
+  // correction).
+  Interval ci = wilsonInterval(81, 263);
+  EXPECT_NEAR(ci.low, 0.2553, 1e-4);
+  EXPECT_NEAR(ci.high, 0.3662, 1e-4);
+  ci = wilsonInterval(15, 148);
+  EXPECT_NEAR(ci.low, 0.0624, 1e-4);
+  EXPECT_NEAR(ci.high, 0.1605, 1e-4);
+  ci = wilsonInterval(0, 20);
+  EXPECT_EQ(ci.low, 0.0);
+  EXPECT_NEAR(ci.high, 0.1611, 1e-4);
+}
+
+TEST(EvaluationWilson, EdgesAndSymmetry) {
+  const Interval all = wilsonInterval(20, 20);
+  EXPECT_NEAR(all.low, 0.8389, 1e-4);  // 1 − Newcombe's 0/20 upper bound
+  EXPECT_EQ(all.high, 1.0);
+  const Interval none = wilsonInterval(0, 0);
+  EXPECT_EQ(none.low, 0.0);
+  EXPECT_EQ(none.high, 1.0);
+  // k/n and (n−k)/n mirror each other; the interval contains the point estimate and narrows with n.
+  std::mt19937 rng(7);  // seed 7
+  for (int trial = 0; trial < 200; ++trial) {
+    const int n = 1 + static_cast<int>(rng() % 200), k = static_cast<int>(rng() % static_cast<unsigned>(n + 1));
+    const Interval a = wilsonInterval(k, n), b = wilsonInterval(n - k, n);
+    EXPECT_NEAR(a.low, 1.0 - b.high, 1e-12);
+    EXPECT_LE(a.low, static_cast<double>(k) / n);
+    EXPECT_GE(a.high, static_cast<double>(k) / n);
+    const Interval wider = wilsonInterval(k, n, 2.576);  // 99 %
+    EXPECT_LE(wider.low, a.low);
+    EXPECT_GE(wider.high, a.high);
+  }
+  EXPECT_LT(wilsonInterval(95, 100).high - wilsonInterval(95, 100).low, wilsonInterval(19, 20).high - wilsonInterval(19, 20).low);
+  EXPECT_THROW(wilsonInterval(3, 2), std::invalid_argument);
+  EXPECT_THROW(wilsonInterval(-1, 2), std::invalid_argument);
+  EXPECT_THROW(wilsonInterval(1, 2, 0.0), std::invalid_argument);
+}
+
+TEST(EvaluationPercentile, LinearBetweenClosestRanksAsNumPy) {
+  EXPECT_DOUBLE_EQ(percentile({1, 2, 3, 4, 5}, 95), 4.8);  // numpy.percentile([1,2,3,4,5], 95)
+  EXPECT_DOUBLE_EQ(percentile({5, 1, 4, 2, 3}, 50), 3.0);  // order does not matter
+  EXPECT_DOUBLE_EQ(percentile({1, 2, 3, 4}, 25), 1.75);
+  EXPECT_DOUBLE_EQ(percentile({10, 20}, 50), 15.0);
+  EXPECT_DOUBLE_EQ(percentile({7}, 95), 7.0);
+  EXPECT_DOUBLE_EQ(percentile({1, 2, 3}, 0), 1.0);
+  EXPECT_DOUBLE_EQ(percentile({1, 2, 3}, 100), 3.0);
+  EXPECT_DOUBLE_EQ(percentile({1, NAN, 3}, 50), 2.0);  // NaN ignored
+  EXPECT_TRUE(std::isnan(percentile({}, 50)));
+  EXPECT_THROW(percentile({1}, 101), std::invalid_argument);
+  EXPECT_THROW(percentile({1}, NAN), std::invalid_argument);
+  // Monotone in p, within [min, max] (seed 11).
+  std::mt19937 rng(11);
+  std::normal_distribution<double> normal;
+  std::vector<double> v(37);
+  for (double& x : v) x = normal(rng);
+  double previous = -INFINITY;
+  for (double p = 0; p <= 100; p += 2.5) {
+    const double q = percentile(v, p);
+    EXPECT_GE(q, previous);
+    previous = q;
+  }
+}
+
+TEST(EvaluationMetrics, FlattensNumericLeavesOnly) {
+  const auto m = flattenMetrics(R"({"scenario": "any-to-any", "success": true, "seed": 4,
+      "rcm_deviation_true_mm": {"max": 1.5, "mean": 0.5}, "tip_deviation_mm": null,
+      "final_mpd_breath_px": {"median": 2, "period_s": 5}, "limit_violations": 0})");
+  EXPECT_EQ(m.size(), 5u);
+  EXPECT_DOUBLE_EQ(m.at("rcm_deviation_true_mm.max"), 1.5);
+  EXPECT_DOUBLE_EQ(m.at("final_mpd_breath_px.median"), 2.0);
+  EXPECT_EQ(m.count("seed"), 0u);
+  EXPECT_EQ(m.count("success"), 0u);
+  EXPECT_EQ(m.count("tip_deviation_mm"), 0u);  // null = not measured
+  EXPECT_THROW(flattenMetrics("{not json"), std::runtime_error);
+  EXPECT_THROW(flattenMetrics("[1, 2]"), std::runtime_error);
+}
+
+TEST(EvaluationOutputs, SummaryAndCsvCarryEveryTrial) {
+  std::vector<Trial> trials;
+  for (int k = 0; k < 4; ++k) {
+    Trial t;
+    t.scenario = "any-to-any";
+    t.seed = 1 + static_cast<std::uint64_t>(k);
+    t.success = k != 2;
+    t.reason = t.success ? "" : "servo ended aborted: view lost, \"quoted\"";
+    t.command = "pivot scenario any-to-any --seed " + std::to_string(t.seed);
+    t.metrics["tip_deviation_mm"] = 0.1 * (k + 1);
+    trials.push_back(t);
+  }
+  EvaluationSetup setup;
+  setup.trials_per_scenario = 4;
+  setup.wall_time_s = 120;
+  const std::string json = summaryJson(trials, setup);
+  for (const char* key : {"\"trials\": 4", "\"successes\": 3", "\"success_rate\": 0.75", "\"success_rate_ci95\"", "\"p50\"",
+                          "\"p95\"", "\"max\"", "\"seed\": 3", "\"trials_per_minute\": 2.0"}) {
+    EXPECT_NE(json.find(key), std::string::npos) << key << " missing from\n" << json;
+  }
+  const std::string csv = trialsCsv(trials);
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 5);
+  EXPECT_NE(csv.find("\"servo ended aborted: view lost, \"\"quoted\"\"\""), std::string::npos) << csv;
+  const std::string report = reportMarkdown(trials, setup);
+  EXPECT_NE(report.find("| any-to-any | 3 / 4 |"), std::string::npos) << report;
+  EXPECT_NE(report.find("pivot scenario any-to-any --seed 3"), std::string::npos);
+}
+
+}  // namespace
+}  // namespace pivot::evaluation
