@@ -201,6 +201,7 @@ std::map<std::string, double> flattenMetrics(const std::string& json_text) {
 const std::vector<ReportedMetric>& reportedMetrics() {
   static const std::vector<ReportedMetric> metrics{
       {"rcm_deviation_true_mm.max", "true RCM deviation, max per trial", "mm"},
+      {"rcm_deviation_true_mm.p95", "true RCM deviation, p95 over the servo per trial", "mm"},
       {"rcm_deviation_mm.max", "RCM deviation (model, paper), max per trial", "mm"},
       {"wall_force_n.max", "wall force, max per trial", "N"},
       {"final_mpd_px.mean", "final MPD (confirming frames)", "px"},

@@ -1,5 +1,6 @@
 #include "scenario.hpp"
 
+#include "evaluation.hpp"
 #include "plot.hpp"
 
 #include <pivot/robot/endoscope.hpp>
@@ -230,6 +231,8 @@ class Runner {
     const Stats model_rcm = statsOf(model_mm), true_rcm = statsOf(true_mm), force = statsOf(force_n);
     std::tie(m.rcm_max_mm, m.rcm_mean_mm, m.rcm_std_mm) = std::tuple(model_rcm.max, model_rcm.mean, model_rcm.std);
     std::tie(m.rcm_true_max_mm, m.rcm_true_mean_mm, m.rcm_true_std_mm) = std::tuple(true_rcm.max, true_rcm.mean, true_rcm.std);
+    m.rcm_p95_mm = samples_.empty() ? 0.0 : evaluation::percentile(model_mm, 95.0);
+    m.rcm_true_p95_mm = samples_.empty() ? 0.0 : evaluation::percentile(true_mm, 95.0);
     m.wall_force_max_n = force.max;
     m.wall_force_mean_n = force.mean;
     if (outcome.state == SessionState::Converged && breath_period_s_ > 0) {
@@ -482,8 +485,9 @@ nlohmann::json metricsJson(const Metrics& m) {
   return {
       {"scenario", m.scenario},
       {"success", m.success},
-      {"rcm_deviation_mm", {{"max", m.rcm_max_mm}, {"mean", m.rcm_mean_mm}, {"std", m.rcm_std_mm}}},
-      {"rcm_deviation_true_mm", {{"max", m.rcm_true_max_mm}, {"mean", m.rcm_true_mean_mm}, {"std", m.rcm_true_std_mm}}},
+      {"rcm_deviation_mm", {{"max", m.rcm_max_mm}, {"mean", m.rcm_mean_mm}, {"std", m.rcm_std_mm}, {"p95", m.rcm_p95_mm}}},
+      {"rcm_deviation_true_mm",
+       {{"max", m.rcm_true_max_mm}, {"mean", m.rcm_true_mean_mm}, {"std", m.rcm_true_std_mm}, {"p95", m.rcm_true_p95_mm}}},
       {"wall_force_n", {{"max", m.wall_force_max_n}, {"mean", m.wall_force_mean_n}}},
       {"final_mpd_px", {{"mean", orNull(m.final_mpd_mean_px)}, {"std", m.final_mpd_mean_px >= 0 ? nlohmann::json(m.final_mpd_std_px) : nullptr}}},
       {"final_mpd_breath_px", {{"median", orNull(m.final_mpd_breath_median_px)}, {"max", orNull(m.final_mpd_breath_max_px)},

@@ -75,6 +75,7 @@ struct Metrics {
   double rcm_max_mm = 0, rcm_mean_mm = 0, rcm_std_mm = 0;
   /// RCM deviation as the truth is: the true shaft to the true, moving port (simulator); during the servo.
   double rcm_true_max_mm = 0, rcm_true_mean_mm = 0, rcm_true_std_mm = 0;
+  double rcm_p95_mm = 0, rcm_true_p95_mm = 0;               ///< 95th percentile over the servo's control steps
   double wall_force_max_n = 0, wall_force_mean_n = 0;       ///< force on the abdominal wall, during the servo
   bool trocar_following = false;
   double final_mpd_mean_px = -1, final_mpd_std_px = 0;      ///< over the frames confirming convergence
