@@ -201,3 +201,51 @@ TEST(ServoSession, CancelStopsWithinOneControlPeriod) {
 
 }  // namespace
 }  // namespace pivot::servo
+
+namespace pivot::servo {
+namespace {
+
+// Trocar following in the session (docs/method.md §trocar-following): a lateral wall force, measured only
+// as external joint torques τ = J_cᵀ F at the model's RCM point, moves the session's x_trocar towards the
+// force while the controller steps; off (the default) or without torques, x_trocar stays where it was
+// initialised.
+Eigen::Vector3d trocarAfterTeleoperation(bool following, bool with_torque) {
+  SessionParams params;
+  params.trocar_following = following;
+  Rig r;
+  ServoSession session{r.model, robot::tiltEndoscope(), r.camera, params};
+  EXPECT_TRUE(session.initialiseRcm(r.js));
+  const Eigen::Vector3d p0 = session.feedback().p_trocar_world;
+  robot::KinematicsData kin(r.model);
+  const robot::LinkId optical = r.model.linkId(robot::tiltEndoscope().link_optical);
+  Eigen::Matrix<double, 6, Eigen::Dynamic> J(6, r.model.nq());
+  const Eigen::Vector3d F(1.0, 0.0, 0.0);  // N, lateral to the (vertical) shaft
+  for (int k = 0; k < 100; ++k) {          // 0.5 s of slow insertion
+    EXPECT_TRUE(session.setManualTwist(twistVz(0.001), r.t));
+    if (with_torque) {
+      robot::forwardKinematics(r.model, kin, r.js.position);
+      robot::linkJacobian(r.model, kin, optical, J);  // λ = 1 at the start: the RCM point is x_{i+1}
+      r.js.external_torque = J.topRows<3>().transpose() * F;
+    }
+    r.t += 0.005;
+    r.js.time_s = r.t;
+    const ControlCommand c = session.controlStep(r.js);
+    EXPECT_TRUE(c.moving);
+    r.js.position = c.q_command;
+  }
+  return session.feedback().p_trocar_world - p0;
+}
+
+TEST(ServoSessionTrocarFollowing, MovesTheRcmTargetTowardsTheMeasuredWallForceOnlyWhenOn) {
+  const Eigen::Vector3d moved = trocarAfterTeleoperation(true, true);
+  // K_a (‖F‖ − dead band) = 0.01 × 0.85 = 8.5 mm/s once the 50 ms filter has risen: ≈ 3.8 mm in 0.5 s.
+  EXPECT_GT(moved.x(), 2e-3);
+  EXPECT_LT(moved.x(), 5e-3);
+  EXPECT_LT(std::abs(moved.y()), 0.1 * moved.x());
+  EXPECT_EQ(trocarAfterTeleoperation(false, true), Eigen::Vector3d::Zero());   // the paper's fixed RCM
+  EXPECT_EQ(trocarAfterTeleoperation(true, false), Eigen::Vector3d::Zero());   // no torque measurement
+  EXPECT_FALSE(SessionParams{}.trocar_following);
+}
+
+}  // namespace
+}  // namespace pivot::servo
