@@ -340,7 +340,8 @@ class Runner {
   }
 
   void hold(double seconds) {
-    runtime_.stop();
+    // Converged, the arm holds already (with trocar following, the RCM keeps following: STOP would end it).
+    if (runtime_.session().feedback().state != SessionState::Converged) runtime_.stop();
     runtime_.runFor(seconds);
   }
 

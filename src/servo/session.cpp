@@ -172,6 +172,9 @@ struct ServoSession::Impl {
   bool have_control_time = false;
   double refused_since = -1.0;
   bool holding = false;
+  // Converged with trocar following: the camera's controlled DOF hold (zero twist) while the RCM follows
+  // the port, until cancel() (STOP) or any other state change.
+  bool follow_while_converged = false;
   robot::JointVector hold_q;
   robot::JointVector last_valid_q;
   robot::JointVector last_command_q;
@@ -184,6 +187,7 @@ struct ServoSession::Impl {
     reset_task_pending = true;
     confirm_count = 0;
     if (s != SessionState::Manual) manual_twist.setZero();
+    follow_while_converged = s == SessionState::Converged && params.trocar_following;
   }
 
   ControlCommand hold(const robot::JointVector& q) {
@@ -346,6 +350,7 @@ void ServoSession::cancel() {
     s.enterState(SessionState::Idle, Reason::None);
   } else {
     s.manual_twist.setZero();
+    s.follow_while_converged = false;  // STOP: exactly zero velocity from the next step, following included
   }
 }
 
@@ -532,6 +537,12 @@ ControlCommand ServoSession::controlStep(const JointState& js) {
       in.task_camera = s.manual_twist;
       break;
     }
+    case SessionState::Converged:
+      // docs/method.md §trocar-following: converged, the view holds and the RCM keeps following the port.
+      if (!s.follow_while_converged) return s.hold(js.position);
+      in.mode = control::RcmMode::Velocity;
+      in.task_camera.setZero();
+      break;
     default:
       return s.hold(js.position);
   }

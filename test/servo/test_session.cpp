@@ -249,3 +249,52 @@ TEST(ServoSessionTrocarFollowing, MovesTheRcmTargetTowardsTheMeasuredWallForceOn
 
 }  // namespace
 }  // namespace pivot::servo
+
+namespace pivot::servo {
+namespace {
+
+// Converged with trocar following on, the view holds (zero camera twist) while the RCM target keeps
+// following the measured force, so the arm moves; STOP (cancel) gives exactly zero velocity. Off (the
+// paper), converged is exactly zero velocity (ServoesToAStoredViewAndConvergesWithZeroVelocity).
+TEST(ServoSessionTrocarFollowing, ConvergedKeepsFollowingUntilStop) {
+  SessionParams params;
+  params.trocar_following = true;
+  Rig r;
+  ServoSession session{r.model, robot::tiltEndoscope(), r.camera, params};
+  ASSERT_TRUE(session.initialiseRcm(r.js));
+  ASSERT_TRUE(session.capture(r.frame(0, 0), r.js));
+  ASSERT_TRUE(session.execute(0));
+  for (int k = 0; k < session.params().final_confirm_frames; ++k) session.processFrame(r.frame(0, 0));
+  ASSERT_EQ(session.feedback().state, SessionState::Converged);
+  const Eigen::Vector3d p0 = session.feedback().p_trocar_world;
+  robot::KinematicsData kin(r.model);
+  const robot::LinkId optical = r.model.linkId(robot::tiltEndoscope().link_optical);
+  Eigen::Matrix<double, 6, Eigen::Dynamic> J(6, r.model.nq());
+  const auto tick = [&] {
+    robot::forwardKinematics(r.model, kin, r.js.position);
+    robot::linkJacobian(r.model, kin, optical, J);  // λ = 1: the RCM point is x_{i+1}
+    r.js.external_torque = J.topRows<3>().transpose() * Eigen::Vector3d(0.0, 1.0, 0.0);  // 1 N along world y
+    r.t += 0.005;
+    r.js.time_s = r.t;
+    const ControlCommand c = session.controlStep(r.js);
+    r.js.position = c.q_command;
+    return c;
+  };
+  ControlCommand c;
+  for (int k = 0; k < 100; ++k) c = tick();
+  EXPECT_TRUE(c.moving);
+  EXPECT_GT((session.feedback().p_trocar_world - p0).y(), 1e-3);  // ≈ 2 mm in 0.5 s (filter rise, dead band)
+  EXPECT_EQ(session.feedback().state, SessionState::Converged);
+  session.cancel();  // STOP
+  c = tick();
+  EXPECT_FALSE(c.moving);
+  EXPECT_TRUE(c.qd_command.isZero(0.0));
+  const Eigen::Vector3d stopped = session.feedback().p_trocar_world;
+  for (int k = 0; k < 20; ++k) c = tick();
+  EXPECT_TRUE(c.qd_command.isZero(0.0));
+  EXPECT_EQ(session.feedback().p_trocar_world, stopped);
+  EXPECT_EQ(session.feedback().state, SessionState::Converged);
+}
+
+}  // namespace
+}  // namespace pivot::servo
