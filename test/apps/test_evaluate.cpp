@@ -48,12 +48,13 @@ fs::path tempDir(const std::string& name) {
 
 TEST(Evaluate, TwoTrialsOfTheShortestScenarioWriteEveryOutput) {
   const fs::path dir = tempDir("two");
-  const CliRun r = pivot("evaluate --trials 2 --jobs 2 --scenarios any-to-any --seed0 3 --out '" + dir.string() + "'");
+  // The ideal world renders and analyses fastest; the files and keys do not depend on the conditions.
+  const CliRun r = pivot("evaluate --trials 2 --jobs 2 --scenarios any-to-any --seed0 3 --conditions ideal --out '" + dir.string() + "'");
   std::fprintf(stderr, "%s", r.output.c_str());
   ASSERT_TRUE(r.exit_code == 0 || r.exit_code == 2) << r.output;
   EXPECT_NE(r.output.find("ETA"), std::string::npos);  // progress
   const nlohmann::json summary = nlohmann::json::parse(read(dir / "summary.json"));
-  EXPECT_EQ(summary["conditions"], "realistic");
+  EXPECT_EQ(summary["conditions"], "ideal");
   EXPECT_EQ(summary["trocar_following"], false);
   const nlohmann::json& s = summary["scenarios"]["any-to-any"];
   EXPECT_EQ(s["trials"], 2);
