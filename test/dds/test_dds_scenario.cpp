@@ -44,8 +44,11 @@ TEST(DdsScenario, AnyToAnyConvergesOverTheWireInTheRealisticWorld) {
   EXPECT_TRUE(m.at("success").get<bool>());
   EXPECT_EQ(m.at("conditions").get<std::string>(), "realistic");
   EXPECT_EQ(m.at("limit_violations").get<int>(), 0);
-  // The paper's hardware bound on the RCM deviation (4.6 mm max) and a converged view.
+  // The paper's hardware bound on the RCM deviation (4.6 mm max), as it measured it (the model) and as the
+  // truth is (true shaft to the breathing port), and a converged view.
   EXPECT_LT(m.at("rcm_deviation_mm").at("max").get<double>(), 4.6);
+  EXPECT_LT(m.at("rcm_deviation_true_mm").at("max").get<double>(), 4.6);
+  EXPECT_GT(m.at("wall_force_n").at("max").get<double>(), 0.0);  // the realistic wall is there
   EXPECT_LT(m.at("final_mpd_px").at("mean").get<double>(), 2.0);
   std::filesystem::remove_all(out);
 }
