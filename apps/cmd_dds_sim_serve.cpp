@@ -73,6 +73,7 @@ dds::GroundTruthSample toSample(const sim::GroundTruth& truth, double stamp_s) {
   s.phantom_orientation = {qp.x(), qp.y(), qp.z(), qp.w()};
   s.rcm_deviation_m = truth.rcm_deviation_m;
   s.insertion_m = truth.insertion_m;
+  s.wall_force_n = truth.wall_force_n;
   return s;
 }
 
