@@ -146,7 +146,7 @@ TEST(Scenario, SameSeedGivesTheSameRun) {
 
 // The session's gain scale is chosen for image latency: 0.2 s of image processing (frames skipped
 // meanwhile; 6 camera periods, the default is one) still converges, only slower.
-TEST(Scenario, AnyToAnyToleratesSixTimesTheImageLatency) {
+TEST(Scenario, AnyToAnyToleratesThreeTimesTheImageLatency) {  // 0.2 s against the default 2/30 s
   Options o = ciOptions();
   o.vision_latency_s = 0.2;
   const Metrics m = run(Kind::AnyToAny, o);
