@@ -2,6 +2,8 @@
 // did: the real binary is run on files this test writes into a temp folder.
 #include "test_data.hpp"
 
+#include "cli_run.hpp"
+
 #include <gtest/gtest.h>
 
 #include <sys/wait.h>
@@ -16,22 +18,8 @@ namespace {
 
 namespace fs = std::filesystem;
 
-struct CliRun {
-  int exit_code = -1;
-  std::string output;  // stdout and stderr
-};
-
-CliRun pivot(const std::string& arguments) {
-  CliRun run;
-  const std::string command = std::string("'") + PIVOT_BINARY + "' " + arguments + " 2>&1 < /dev/null";
-  FILE* pipe = ::popen(command.c_str(), "r");
-  if (!pipe) return run;
-  std::array<char, 4096> buffer{};
-  while (std::fgets(buffer.data(), buffer.size(), pipe)) run.output += buffer.data();
-  const int status = ::pclose(pipe);
-  run.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return run;
-}
+using pivot::test::CliRun;
+using pivot::test::pivot;
 
 class CliChecks : public ::testing::Test {
  protected:

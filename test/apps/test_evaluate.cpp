@@ -1,6 +1,8 @@
 // `pivot evaluate` end to end: the real binary runs seeded trials as child processes and writes
 // summary.json, trials.csv, report.md and the histograms; a child that hangs is a failed trial, not a
 // crash of evaluate.
+#include "cli_run.hpp"
+
 #include <gtest/gtest.h>
 #include <nlohmann/json.hpp>
 
@@ -16,22 +18,8 @@
 namespace {
 namespace fs = std::filesystem;
 
-struct CliRun {
-  int exit_code = -1;
-  std::string output;
-};
-
-CliRun pivot(const std::string& arguments) {
-  CliRun run;
-  const std::string command = std::string("'") + PIVOT_BINARY + "' " + arguments + " 2>&1 < /dev/null";
-  FILE* pipe = ::popen(command.c_str(), "r");
-  if (!pipe) return run;
-  std::array<char, 4096> buffer{};
-  while (std::fgets(buffer.data(), buffer.size(), pipe)) run.output += buffer.data();
-  const int status = ::pclose(pipe);
-  run.exit_code = WIFEXITED(status) ? WEXITSTATUS(status) : -1;
-  return run;
-}
+using pivot::test::CliRun;
+using pivot::test::pivot;
 
 std::string read(const fs::path& p) {
   std::ifstream in(p);
