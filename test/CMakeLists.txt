@@ -9,6 +9,27 @@ target_compile_definitions(pivot_test_support INTERFACE
   PIVOT_TEST_DATA_DEFAULT="${PROJECT_SOURCE_DIR}/../shared/data"
   PIVOT_TEST_MODELS_DIR="${PIVOT_MODELS_SOURCE_DIR}")
 
+# A command-line test named PREFIX.cli.NAME (label unit): COMMAND runs; WILL_FAIL expects a non-zero exit,
+# PASS a regular expression in the output; TIMEOUT and ENVIRONMENT ("K=V" items) are optional.
+function(pivot_cli_test_named prefix name)
+  cmake_parse_arguments(C "WILL_FAIL" "PASS;TIMEOUT" "COMMAND;ENVIRONMENT" ${ARGN})
+  set(test ${prefix}.cli.${name})
+  add_test(NAME ${test} COMMAND ${C_COMMAND})
+  set_tests_properties(${test} PROPERTIES LABELS unit)
+  if(C_TIMEOUT)
+    set_tests_properties(${test} PROPERTIES TIMEOUT ${C_TIMEOUT})
+  endif()
+  if(C_ENVIRONMENT)
+    set_tests_properties(${test} PROPERTIES ENVIRONMENT "${C_ENVIRONMENT}")
+  endif()
+  if(C_WILL_FAIL)
+    set_tests_properties(${test} PROPERTIES WILL_FAIL TRUE)
+  endif()
+  if(C_PASS)
+    set_tests_properties(${test} PROPERTIES PASS_REGULAR_EXPRESSION "${C_PASS}")
+  endif()
+endfunction()
+
 # Counts every heap allocation (malloc family); link only into allocation tests.
 add_library(pivot_alloc_counter OBJECT support/alloc_counter.cpp)
 target_link_libraries(pivot_alloc_counter PRIVATE pivot_options)

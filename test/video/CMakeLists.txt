@@ -4,17 +4,10 @@ pivot_add_test(NAME test_video SOURCES test_video_backend.cpp LIBS pivot::video 
 # the shared sequence as the camera; it starts, runs 2 s and reports; bad input gets a clear error.
 if(TARGET pivot::dds AND TARGET pivot::sim)
   set(video_cli_dir ${CMAKE_BINARY_DIR}/test/vision/cli_fixtures)
+  # pivot run publishes its status on DDS: loopback only, a domain of its own.
   function(pivot_video_cli_test name)
-    cmake_parse_arguments(C "WILL_FAIL" "PASS" "COMMAND" ${ARGN})
-    add_test(NAME video.cli.${name} COMMAND ${C_COMMAND})
-    set_tests_properties(video.cli.${name} PROPERTIES LABELS unit TIMEOUT 120
-      ENVIRONMENT "PIVOT_MODELS_DIR=${PIVOT_MODELS_SOURCE_DIR};ROS_DOMAIN_ID=97")
-    if(C_WILL_FAIL)
-      set_tests_properties(video.cli.${name} PROPERTIES WILL_FAIL TRUE)
-    endif()
-    if(C_PASS)
-      set_tests_properties(video.cli.${name} PROPERTIES PASS_REGULAR_EXPRESSION "${C_PASS}")
-    endif()
+    pivot_cli_test_named(video ${name} TIMEOUT 120 ENVIRONMENT "PIVOT_MODELS_DIR=${PIVOT_MODELS_SOURCE_DIR}"
+      "ROS_DOMAIN_ID=97" "CYCLONEDDS_URI=file://${PROJECT_SOURCE_DIR}/test/dds/cyclonedds-loopback.xml" ${ARGN})
   endfunction()
   set(video_data_dir ${PROJECT_SOURCE_DIR}/../shared/data)
   if(DEFINED ENV{PIVOT_TEST_DATA})

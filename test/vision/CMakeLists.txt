@@ -38,15 +38,7 @@ file(WRITE ${cli_dir}/camera_96x64.yaml
   "  rows: 1\n  cols: 5\n  data: [0, 0, 0, 0, 0]\n")
 
 function(pivot_cli_test name)
-  cmake_parse_arguments(C "WILL_FAIL" "PASS" "COMMAND" ${ARGN})
-  add_test(NAME vision.cli.${name} COMMAND ${C_COMMAND})
-  set_tests_properties(vision.cli.${name} PROPERTIES LABELS unit)
-  if(C_WILL_FAIL)
-    set_tests_properties(vision.cli.${name} PROPERTIES WILL_FAIL TRUE)
-  endif()
-  if(C_PASS)
-    set_tests_properties(vision.cli.${name} PROPERTIES PASS_REGULAR_EXPRESSION "${C_PASS}")
-  endif()
+  pivot_cli_test_named(vision ${name} ${ARGN})
 endfunction()
 
 pivot_cli_test(circle_missing_file WILL_FAIL COMMAND pivot circle ${cli_dir}/does-not-exist.png)
