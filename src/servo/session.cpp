@@ -159,8 +159,20 @@ struct ServoSession::Impl {
   std::uint64_t last_frame_sequence = 0;
   bool have_frame_sequence = false;
   int confirm_count = 0;
-  double confirm_sum = 0.0, confirm_sum_sq = 0.0;
-  double confirm_paper_sum = 0.0, confirm_paper_sum_sq = 0.0;
+  /// Mean and standard deviation of the confirming frames' MPDs (sums of x and x², counted by confirm_count).
+  struct Moments {
+    double sum = 0.0, sum_sq = 0.0;
+    void add(double x) { sum += x, sum_sq += x * x; }
+    std::pair<double, double> meanStd(int n) const {
+      const double mean = sum / n;
+      return {mean, std::sqrt(std::max(0.0, sum_sq / n - mean * mean))};
+    }
+  };
+  Moments confirm_mpd, confirm_paper_mpd;
+  void clearConfirm() {
+    confirm_count = 0;
+    confirm_mpd = confirm_paper_mpd = {};
+  }
   std::pair<double, double> final_mpd{-1.0, 0.0}, final_paper_mpd{-1.0, 0.0};
 
   // Manual teleoperation.
@@ -186,8 +198,7 @@ struct ServoSession::Impl {
     reason = r;
     filter.clear();
     reset_task_pending = true;
-    confirm_count = 0;
-    confirm_sum = confirm_sum_sq = confirm_paper_sum = confirm_paper_sum_sq = 0.0;  // with the count
+    clearConfirm();
     if (s != SessionState::Manual) manual_twist.setZero();
     follow_while_converged = s == SessionState::Converged && params.trocar_following;
   }
@@ -447,27 +458,20 @@ void ServoSession::applyAnalysis(const FrameAnalysis& a) {
       ++s.goal_generation;
       s.filter.clear();
       s.reset_task_pending = true;
-      s.confirm_count = 0;
+      s.clearConfirm();
     }
     return;
   }
   if (a.mpd_px < s.params.mpd_final_px) {
     ++s.confirm_count;
-    s.confirm_sum += a.mpd_px;
-    s.confirm_sum_sq += a.mpd_px * a.mpd_px;
-    s.confirm_paper_sum += a.paper_mpd_px;
-    s.confirm_paper_sum_sq += a.paper_mpd_px * a.paper_mpd_px;
+    s.confirm_mpd.add(a.mpd_px);
+    s.confirm_paper_mpd.add(a.paper_mpd_px);
   } else {
-    s.confirm_count = 0;
-    s.confirm_sum = s.confirm_sum_sq = 0.0;
-    s.confirm_paper_sum = s.confirm_paper_sum_sq = 0.0;
+    s.clearConfirm();
   }
   if (s.confirm_count >= s.params.final_confirm_frames) {
-    const double n = s.confirm_count;
-    const double mean = s.confirm_sum / n;
-    s.final_mpd = {mean, std::sqrt(std::max(0.0, s.confirm_sum_sq / n - mean * mean))};
-    const double paper_mean = s.confirm_paper_sum / n;
-    s.final_paper_mpd = {paper_mean, std::sqrt(std::max(0.0, s.confirm_paper_sum_sq / n - paper_mean * paper_mean))};
+    s.final_mpd = s.confirm_mpd.meanStd(s.confirm_count);
+    s.final_paper_mpd = s.confirm_paper_mpd.meanStd(s.confirm_count);
     s.current_vertex = s.target_vertex;
     s.enterState(SessionState::Converged, Reason::None);
   }
