@@ -482,6 +482,10 @@ class Runner {
 
 // −1 marks "none" in Metrics (no convergence, no breathing): null in JSON.
 nlohmann::json orNull(double v) { return v >= 0 ? nlohmann::json(v) : nlohmann::json(nullptr); }
+/// {mean, std}, both null when there is no mean (mean < 0: nothing converged).
+nlohmann::json meanStdOrNull(double mean, double std) {
+  return {{"mean", orNull(mean)}, {"std", mean >= 0 ? nlohmann::json(std) : nlohmann::json(nullptr)}};
+}
 
 nlohmann::json metricsJson(const Metrics& m) {
   return {
@@ -491,9 +495,8 @@ nlohmann::json metricsJson(const Metrics& m) {
       {"rcm_deviation_true_mm",
        {{"max", m.rcm_true_max_mm}, {"mean", m.rcm_true_mean_mm}, {"std", m.rcm_true_std_mm}, {"p95", m.rcm_true_p95_mm}}},
       {"wall_force_n", {{"max", m.wall_force_max_n}, {"mean", m.wall_force_mean_n}}},
-      {"final_mpd_px", {{"mean", orNull(m.final_mpd_mean_px)}, {"std", m.final_mpd_mean_px >= 0 ? nlohmann::json(m.final_mpd_std_px) : nullptr}}},
-      {"final_paper_mpd_px", {{"mean", orNull(m.final_paper_mpd_mean_px)},
-                              {"std", m.final_paper_mpd_mean_px >= 0 ? nlohmann::json(m.final_paper_mpd_std_px) : nullptr}}},
+      {"final_mpd_px", meanStdOrNull(m.final_mpd_mean_px, m.final_mpd_std_px)},
+      {"final_paper_mpd_px", meanStdOrNull(m.final_paper_mpd_mean_px, m.final_paper_mpd_std_px)},
       {"final_mpd_breath_px", {{"median", orNull(m.final_mpd_breath_median_px)}, {"max", orNull(m.final_mpd_breath_max_px)},
                                {"period_s", m.breath_period_s}, {"frames", m.final_mpd_breath_frames}}},
       {"tip_deviation_mm", orNull(m.tip_deviation_mm)},
