@@ -190,30 +190,35 @@ void Optics::applyWithEffects(const cv::Mat& warped, const cv::Mat& highlight, s
   const std::size_t offset =
       config_.noise_sigma > 0.0 ? splitmix64(config_.noise_seed ^ splitmix64(frame_index)) % noise_period_ : 0;
   const std::int16_t* noise = noise_.data() + offset;
-  const bool noisy = config_.noise_sigma > 0.0;
   // Light → (vignetting, field stop) → AE gain → haze veil → sensor noise → black level offset and
   // compression of the range above it; the sensor saturates at 255.
   const float gain = static_cast<float>(fx.gain) / 256.0f;
+  const float specular_gain = static_cast<float>(fx.gain);
   const float haze = static_cast<float>(fx.haze);
-  const float veil = 150.0f;
+  const float clear = 1.0f - haze;
+  const float veil = haze * 150.0f / 256.0f;  // the haze veil's grey level, per unit of field-stop gain
   const float black = static_cast<float>(fx.black_level);
   const float range = (255.0f - black) / 255.0f;
+  // The noise pool is all zeros when noise is off, and a frame without highlights reads a row of zeros:
+  // one branch-free loop (no libm rounding call per value), which the compiler vectorises.
+  const std::vector<float> no_highlight(highlight.empty() ? static_cast<std::size_t>(size.width) : 0, 0.0f);
   for (int v = 0; v < size.height; ++v) {
     const std::uint8_t* src = warped.ptr<std::uint8_t>(v);
     std::uint8_t* dst = out.ptr<std::uint8_t>(v);
     const std::uint16_t* g = gain_.data() + static_cast<std::size_t>(v) * static_cast<std::size_t>(size.width);
     const std::int16_t* n = noise + static_cast<std::size_t>(v) * static_cast<std::size_t>(size.width) * 3;
-    const float* h = highlight.empty() ? nullptr : highlight.ptr<float>(v);
+    const float* h = highlight.empty() ? no_highlight.data() : highlight.ptr<float>(v);
     for (int u = 0; u < size.width; ++u) {
-      const float pixel_gain = static_cast<float>(g[u]) * gain;
-      const float stop = static_cast<float>(g[u]) / 256.0f;
-      const float specular = h && g[u] > 0 ? h[u] * static_cast<float>(fx.gain) : 0.0f;
+      const float stop = static_cast<float>(g[u]);
+      const float pixel_gain = stop * gain;
+      // Highlights only inside the field stop (g = 0 outside it).
+      const float specular = std::min(stop, 1.0f) * h[u] * specular_gain;
+      const float haze_veil = veil * stop;
       for (int c = 0; c < 3; ++c) {
         float value = static_cast<float>(src[3 * u + 2 - c]) * pixel_gain + specular;
-        value = (1.0f - haze) * value + haze * veil * stop;
-        if (noisy) value += static_cast<float>(n[3 * u + c]);
-        value = black + std::clamp(value, 0.0f, 255.0f) * range;
-        dst[3 * u + c] = static_cast<std::uint8_t>(std::clamp(std::lround(value), 0L, 255L));
+        value = clear * value + haze_veil + static_cast<float>(n[3 * u + c]);
+        value = black + std::clamp(value, 0.0f, 255.0f) * range;  // ≥ 0: rounding is + 0.5 and truncation
+        dst[3 * u + c] = static_cast<std::uint8_t>(static_cast<int>(value + 0.5f));
       }
     }
   }
