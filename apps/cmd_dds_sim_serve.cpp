@@ -64,13 +64,16 @@ dds::GroundTruthSample toSample(const sim::GroundTruth& truth, double stamp_s) {
   s.q.assign(truth.q.data(), truth.q.data() + truth.q.size());
   const Eigen::Quaterniond qc(truth.T_world_camera.linear());
   const Eigen::Quaterniond qp(truth.T_world_phantom.linear());
+  const Eigen::Quaterniond qt(truth.T_world_tissue.linear());
   for (int i = 0; i < 3; ++i) {
     s.camera_position[i] = truth.T_world_camera.translation()[i];
     s.phantom_position[i] = truth.T_world_phantom.translation()[i];
+    s.tissue_position[i] = truth.T_world_tissue.translation()[i];
     s.trocar_position[i] = truth.p_trocar_world[i];
   }
   s.camera_orientation = {qc.x(), qc.y(), qc.z(), qc.w()};
   s.phantom_orientation = {qp.x(), qp.y(), qp.z(), qp.w()};
+  s.tissue_orientation = {qt.x(), qt.y(), qt.z(), qt.w()};
   s.rcm_deviation_m = truth.rcm_deviation_m;
   s.insertion_m = truth.insertion_m;
   s.wall_force_n = truth.wall_force_n;

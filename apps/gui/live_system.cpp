@@ -337,7 +337,7 @@ Reply LiveSystem::capture() {
     return refusal(r.reason);
   }
   if (truth) {  // evaluation only (graph.json)
-    runtime_->session().annotateView(r.vertex, truth->T_world_camera, truth->T_world_phantom.inverse() * truth->T_world_camera);
+    runtime_->session().annotateView(r.vertex, truth->T_world_camera, truth->T_world_tissue.inverse() * truth->T_world_camera);
   }
   rebuildGraphSnapshot();
   std::lock_guard lock(graph_mutex_);

@@ -212,7 +212,8 @@ class Runner {
     const servo::View& goal = graph.view(target);
     const runtime::WorldTruth end = world_.truth();
     if (!goal.ground_truth_camera_phantom) throw std::runtime_error("the target view has no ground truth");
-    const Eigen::Isometry3d T_target = end.T_world_phantom * *goal.ground_truth_camera_phantom;
+    // The view as captured, relative to the tissue it shows (which breathes), placed where that tissue is now.
+    const Eigen::Isometry3d T_target = end.T_world_tissue * *goal.ground_truth_camera_phantom;
     m.tip_deviation_mm = 1e3 * (end.T_world_camera.translation() - T_target.translation()).norm();
     const Eigen::VectorXd dq_deg = (end.q - goal.joint_positions).cwiseAbs() / kDeg;
     m.joint_deviation_mean_deg = dq_deg.mean();
@@ -351,7 +352,7 @@ class Runner {
     const runtime::WorldTruth gt = world_.truth();
     const servo::Response r = runtime_.capture();
     if (!r) throw std::runtime_error("capture of the " + label + " view refused: " + servo::describe(r.reason));
-    runtime_.session().annotateView(r.vertex, gt.T_world_camera, gt.T_world_phantom.inverse() * gt.T_world_camera);
+    runtime_.session().annotateView(r.vertex, gt.T_world_camera, gt.T_world_tissue.inverse() * gt.T_world_camera);
     std::string links;
     for (const servo::Edge& e : runtime_.session().graphSnapshot().edges()) {
       if (e.b == r.vertex) links += " " + std::to_string(e.a) + "(" + std::to_string(e.inliers) + " inliers)";

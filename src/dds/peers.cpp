@@ -378,6 +378,8 @@ void GroundTruthPublisher::publish(const GroundTruthSample& t) {
   msg.rcm_deviation_m = t.rcm_deviation_m;
   msg.insertion_m = t.insertion_m;
   msg.wall_force_n = t.wall_force_n;
+  copyArray(t.tissue_position, msg.tissue_position);
+  copyArray(t.tissue_orientation, msg.tissue_orientation);
   impl_->writer->write(&msg);
 }
 
@@ -410,6 +412,8 @@ GroundTruthSubscriber::GroundTruthSubscriber(std::shared_ptr<Domain> domain) : i
                           t.rcm_deviation_m = msg.rcm_deviation_m;
                           t.insertion_m = msg.insertion_m;
                           t.wall_force_n = msg.wall_force_n;
+                          copyArray(msg.tissue_position, t.tissue_position);
+                          copyArray(msg.tissue_orientation, t.tissue_orientation);
                           std::lock_guard lock(impl->mutex);
                           impl->latest = std::move(t);
                           ++impl->received;

@@ -82,6 +82,10 @@ class DdsWorld final : public runtime::WorldPort {
     t.T_world_phantom.linear() =
         Eigen::Quaterniond(s.phantom_orientation[3], s.phantom_orientation[0], s.phantom_orientation[1],
                            s.phantom_orientation[2]).normalized().toRotationMatrix();
+    t.T_world_tissue.translation() = Eigen::Vector3d(s.tissue_position[0], s.tissue_position[1], s.tissue_position[2]);
+    t.T_world_tissue.linear() =
+        Eigen::Quaterniond(s.tissue_orientation[3], s.tissue_orientation[0], s.tissue_orientation[1],
+                           s.tissue_orientation[2]).normalized().toRotationMatrix();
     t.p_trocar_world = Eigen::Vector3d(s.trocar_position[0], s.trocar_position[1], s.trocar_position[2]);
     t.rcm_deviation_m = s.rcm_deviation_m;
     t.insertion_m = s.insertion_m;

@@ -143,6 +143,7 @@ runtime::WorldTruth truthOf(const Simulation& sim) {
   t.q = g.q;
   t.T_world_camera = g.T_world_camera;
   t.T_world_phantom = g.T_world_phantom;
+  t.T_world_tissue = g.T_world_tissue;
   t.p_trocar_world = g.p_trocar_world;
   t.rcm_deviation_m = g.rcm_deviation_m;
   t.insertion_m = g.insertion_m;

@@ -654,6 +654,12 @@ struct Simulation::Impl {
                      .toRotationMatrix();
     return T;
   }
+  /// The organs' frame: the phantom's at rest, moved by the organs' own breathing (not the port's).
+  Eigen::Isometry3d organsTransform(const PhantomPose& p, double breath) const {
+    Eigen::Isometry3d T = phantomTransform(p);
+    T.translation() += cond.patient.organ_amplitude_m * breath * Eigen::Vector3d::UnitZ();
+    return T;
+  }
 
   Eigen::Isometry3d instrumentTipTransform(int k, const InstrumentPose& pose, const PhantomPose& phantom_pose,
                                            double breath = 0.0) const {
@@ -688,9 +694,7 @@ struct Simulation::Impl {
       d->mocap_quat[4 * id + 3] = qt.z();
     };
     setMocap(phantom_mocap, phantomTransform(s.phantom, s.breath));
-    Eigen::Isometry3d T_organs = phantomTransform(s.phantom);
-    T_organs.translation() += cond.patient.organ_amplitude_m * s.breath * Eigen::Vector3d::UnitZ();
-    setMocap(organs_mocap, T_organs);
+    setMocap(organs_mocap, organsTransform(s.phantom, s.breath));
     for (int k = 0; k < kInstruments; ++k) {
       setMocap(instrument_mocap[static_cast<std::size_t>(k)],
                instrumentTipTransform(k, s.instruments[static_cast<std::size_t>(k)], s.phantom, s.breath));
@@ -934,6 +938,7 @@ struct Simulation::Impl {
     g.insertion_m = w.insertion;
     g.phantom = phantom;
     g.T_world_phantom = phantomTransform(phantom, s.breath);
+    g.T_world_tissue = organsTransform(phantom, s.breath);
     g.instruments = instruments;
     for (int k = 0; k < kInstruments; ++k) {
       g.T_world_instrument_tip[static_cast<std::size_t>(k)] =

@@ -350,6 +350,8 @@ TEST_F(DdsLayout, SimGroundTruth) {
   msg.rcm_deviation_m = 0.002;
   msg.insertion_m = 0.05;
   msg.wall_force_n = 1.5;
+  for (int i = 0; i < 3; ++i) msg.tissue_position[i] = 30 + i;
+  for (int i = 0; i < 4; ++i) msg.tissue_orientation[i] = i == 3 ? 1.0 : 0.0;
   Cdr cdr;
   cdr.time(1, 0);
   cdr.str("world");
@@ -365,6 +367,8 @@ TEST_F(DdsLayout, SimGroundTruth) {
   cdr.f64(0.002);
   cdr.f64(0.05);
   cdr.f64(1.5);
+  for (int i = 0; i < 3; ++i) cdr.f64(30 + i);
+  for (int i = 0; i < 4; ++i) cdr.f64(i == 3 ? 1.0 : 0.0);
   EXPECT_BYTES(wire(&pivot_msgs_msg_dds__SimGroundTruth__desc, &msg), cdr.bytes());
 }
 

@@ -8,6 +8,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <numbers>
 #include <numeric>
 
 namespace pivot::sim {
@@ -287,6 +288,22 @@ TEST(SimConditions, BreathingMovesThePortAndTheOrgans) {
   EXPECT_NEAR((z_max - z_min) / 2, 0.002, 1e-6);
   EXPECT_NEAR((organ_max - organ_min) / 2, 0.002, 1e-6);
   EXPECT_NEAR(t_first_peak, 1.25, 0.011);  // a quarter of the 5 s breath
+}
+
+TEST(SimConditions, TheTissueFrameMovesWithTheOrgansNotWithThePort) {
+  // The port breathes 3 mm, the organs 1 mm: views are measured against the organs the camera sees.
+  Options o = exactWorld();
+  o.conditions.patient.port_amplitude_m = 0.003;
+  o.conditions.patient.organ_amplitude_m = 0.001;
+  o.conditions.patient.breathing_phase_rad = std::numbers::pi / 2;  // full inspiration at t = 0
+  Simulation sim(o);
+  const GroundTruth g = sim.groundTruth();
+  const Eigen::Vector3d rest = g.p_port_rest_world;
+  EXPECT_NEAR(g.T_world_phantom.translation().z() - rest.z(), 0.003, 1e-9);
+  EXPECT_NEAR(g.T_world_tissue.translation().z() - rest.z(), 0.001, 1e-9);
+  EXPECT_NEAR(g.organ_offset_m, 0.001, 1e-9);
+  EXPECT_LT((g.T_world_tissue.translation() - rest).head<2>().norm(), 1e-12);
+  EXPECT_TRUE(g.T_world_tissue.linear().isApprox(g.T_world_phantom.linear(), 1e-12));
 }
 
 TEST(SimConditions, WallForceIsStiffnessTimesDeviationAndTorqueIsJacobianTransposeForce) {

@@ -196,6 +196,8 @@ struct GroundTruthSample {
   double rcm_deviation_m = 0.0;
   double insertion_m = 0.0;
   double wall_force_n = 0.0;
+  std::array<double, 3> tissue_position{};  ///< the organs' frame (runtime::WorldTruth::T_world_tissue)
+  std::array<double, 4> tissue_orientation{0, 0, 0, 1};
 };
 
 class GroundTruthPublisher {

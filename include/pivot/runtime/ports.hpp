@@ -108,6 +108,9 @@ struct WorldTruth {
   JointVector q;                                          ///< true joint positions (rad)
   Eigen::Isometry3d T_world_camera = Eigen::Isometry3d::Identity();   ///< true optical frame
   Eigen::Isometry3d T_world_phantom = Eigen::Isometry3d::Identity();  ///< the patient/phantom frame
+  /// The frame of the tissue the endoscope sees (moves with the organs' breathing, not the port's): views'
+  /// ground truth and the tip deviation are measured in it.
+  Eigen::Isometry3d T_world_tissue = Eigen::Isometry3d::Identity();
   Eigen::Vector3d p_trocar_world = Eigen::Vector3d::Zero();           ///< the true port position
   double rcm_deviation_m = 0.0;    ///< true shaft line to the true port
   double wall_force_n = 0.0;       ///< force of the shaft on the abdominal wall (0 when rigid)

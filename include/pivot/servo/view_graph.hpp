@@ -34,7 +34,8 @@ struct View {
   vision::ViewFeatures features;  ///< cached for homography estimation (recomputed on load)
   Eigen::VectorXd joint_positions;  ///< q at capture (rad)
   double capture_time_s = 0.0;
-  /// Evaluation only (simulator ground truth): camera pose in the world and relative to the phantom.
+  /// Evaluation only (simulator ground truth): camera pose in the world and relative to the phantom's
+  /// tissue (runtime::WorldTruth::T_world_tissue: the organs the view shows, which breathe with the patient).
   std::optional<Eigen::Isometry3d> ground_truth_camera_world;
   std::optional<Eigen::Isometry3d> ground_truth_camera_phantom;
 };

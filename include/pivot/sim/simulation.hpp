@@ -130,6 +130,9 @@ struct GroundTruth {
   double rcm_deviation_m = 0.0;            ///< ‖p_rcm − p_trocar‖
   double insertion_m = 0.0;                ///< tip depth beyond the trocar along the shaft
   Eigen::Isometry3d T_world_phantom;       ///< the phantom's frame (origin at the trocar at rest)
+  /// The frame of the tissue the endoscope sees (the organs): the phantom's frame at rest, displaced by the
+  /// organs' breathing (organ_offset_m) instead of the port's. What a returned view is measured against.
+  Eigen::Isometry3d T_world_tissue;
   PhantomPose phantom;
   std::array<Eigen::Isometry3d, 2> T_world_instrument_tip;
   std::array<InstrumentPose, 2> instruments;
