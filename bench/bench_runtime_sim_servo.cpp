@@ -6,7 +6,8 @@
 //                          endoscope frames rendered with optics, vision worker, controller — with SIFT and
 //                          ORB: real-time factor and per-frame vision work. Second argument: simulated image
 //                          latency in ms (0 = every frame processed; 100 = `pivot scenario`'s default, where
-//                          the worker drops the frames that arrive while it is busy).
+//                          the worker drops the frames that arrive while it is busy; 30 = every frame,
+//                          analysed while the next one is simulated and rendered).
 #include <pivot/robot/endoscope.hpp>
 #include <pivot/runtime/runtime.hpp>
 #include <pivot/sim/backend.hpp>
@@ -115,7 +116,7 @@ void BM_ClosedLoopServo(benchmark::State& state) {
   const double latency_s = 1e-3 * static_cast<double>(state.range(1));
   const bool realistic = state.range(2) != 0;
   double simulated = 0, wall = 0, vision_work = 0;
-  std::uint64_t frames = 0;
+  std::uint64_t frames = 0, dropped = 0;
   int converged = 0;
   for (auto _ : state) {
     state.PauseTiming();
@@ -125,6 +126,7 @@ void BM_ClosedLoopServo(benchmark::State& state) {
       return;
     }
     const std::uint64_t frames0 = loop.rt->telemetry().frames_processed;
+    const std::uint64_t dropped0 = loop.rt->telemetry().frames_dropped;
     double work = 0;
     std::uint64_t seen = frames0;
     loop.rt->setTickObserver([&](const runtime::Telemetry& t) {
@@ -141,6 +143,7 @@ void BM_ClosedLoopServo(benchmark::State& state) {
     simulated += loop.rt->clock().now() - s0;
     const runtime::Telemetry t = loop.rt->telemetry();
     frames += t.frames_processed - frames0;
+    dropped += t.frames_dropped - dropped0;
     vision_work += work;
     converged += t.session.state == servo::SessionState::Converged;
     state.PauseTiming();
@@ -150,6 +153,7 @@ void BM_ClosedLoopServo(benchmark::State& state) {
   }
   state.counters["real_time_factor"] = simulated / wall;
   state.counters["frame_work_ms"] = 1e3 * vision_work / static_cast<double>(std::max<std::uint64_t>(1, frames));
+  state.counters["frames_dropped"] = static_cast<double>(dropped) / static_cast<double>(state.iterations());
   state.counters["servo_sim_s"] = simulated / static_cast<double>(state.iterations());
   state.counters["converged"] = static_cast<double>(converged) / static_cast<double>(state.iterations());
   state.SetLabel(std::string(vision::toString(detector)) + ", image latency " + std::to_string(state.range(1)) + " ms, " +
@@ -160,6 +164,10 @@ void BM_ClosedLoopServo(benchmark::State& state) {
 BENCHMARK(BM_ClosedLoopServo)
     ->Args({static_cast<int>(vision::Detector::Sift), 0, 1})
     ->Args({static_cast<int>(vision::Detector::Orb), 0, 1})
+    // Every frame processed, pipelined: a result due within one camera period, so the worker analyses frame
+    // k on the second core while the control thread simulates and renders frame k + 1.
+    ->Args({static_cast<int>(vision::Detector::Sift), 30, 1})
+    ->Args({static_cast<int>(vision::Detector::Sift), 30, 0})
     ->Args({static_cast<int>(vision::Detector::Sift), 100, 1})  // `pivot scenario`'s default
     ->Args({static_cast<int>(vision::Detector::Sift), 100, 0})  // the same in the ideal world
     ->Args({static_cast<int>(vision::Detector::Orb), 100, 1})

@@ -250,7 +250,11 @@ class Runner {
     m.snapshots = std::move(snapshots_);
     m.graph = std::make_shared<servo::ViewGraph>(graph);
     m.simulated_time_s = runtime_.clock().now();
-    if (outcome.state != SessionState::Converged) {
+    if (outcome.timed_out) {
+      m.failure = "no convergence within " + fmt(options_.servo_timeout_s) + " s (stopped; MPD " + fmt(outcome.last_mpd_px) +
+                  " px, final convergence needs < " + fmt(runtime_.session().params().mpd_final_px) + " px on " +
+                  std::to_string(runtime_.session().params().final_confirm_frames) + " frames)";
+    } else if (outcome.state != SessionState::Converged) {
       m.failure = std::string("servo ended ") + servo::toString(outcome.state) +
                   (outcome.reason != servo::Reason::None ? std::string(": ") + servo::describe(outcome.reason) : "");
     }
@@ -272,6 +276,8 @@ class Runner {
     double duration_s = 0;
     std::vector<int> path;
     Eigen::Isometry3d start_camera = Eigen::Isometry3d::Identity();
+    bool timed_out = false;   ///< still servoing at servo_timeout_s (then stopped)
+    double last_mpd_px = -1;  ///< the servo's MPD when it ended
   };
 
   static runtime::Backends makeBackends(const Options& o, const robot::RobotModel& model) {
@@ -431,10 +437,12 @@ class Runner {
     };
     const bool ended = runtime_.runWhile(keep_running, options_.servo_timeout_s);
     out.duration_s = runtime_.clock().now() - t0;
+    out.last_mpd_px = runtime_.telemetry().session.mpd_px;
     if (!ended) {  // timed out while still servoing
       runtime_.stop();
       out.state = SessionState::Aborted;
       out.reason = servo::Reason::None;
+      out.timed_out = true;
     }
     if (record && out.state == SessionState::Converged) switch_times_.push_back(out.duration_s);
     runtime_.runFor(0.1);
