@@ -348,8 +348,10 @@ class Runner {
   }
 
   void hold(double seconds) {
-    // Converged, the arm holds already (with trocar following, the RCM keeps following: STOP would end it).
-    if (runtime_.session().feedback().state != SessionState::Converged) runtime_.stop();
+    // Keys released (Manual) or converged, the arm holds already; with trocar following the RCM keeps
+    // following meanwhile (STOP would end it). Any other state: STOP.
+    const SessionState state = runtime_.session().feedback().state;
+    if (state != SessionState::Converged && state != SessionState::Manual) runtime_.stop();
     runtime_.runFor(seconds);
   }
 

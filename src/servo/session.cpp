@@ -185,9 +185,10 @@ struct ServoSession::Impl {
   bool have_control_time = false;
   double refused_since = -1.0;
   bool holding = false;
-  // Converged with trocar following: the camera's controlled DOF hold (zero twist) while the RCM follows
-  // the port, until cancel() (STOP) or any other state change.
-  bool follow_while_converged = false;
+  // With trocar following, in Converged and in Manual between keys (released, or the dead-man timed out):
+  // the camera's controlled DOF hold (zero twist) while the RCM follows the port, until cancel() (STOP) or
+  // a change to any other state.
+  bool follow_while_holding = false;
   robot::JointVector hold_q;
   robot::JointVector last_valid_q;
   robot::JointVector last_command_q;
@@ -200,7 +201,7 @@ struct ServoSession::Impl {
     reset_task_pending = true;
     clearConfirm();
     if (s != SessionState::Manual) manual_twist.setZero();
-    follow_while_converged = s == SessionState::Converged && params.trocar_following;
+    follow_while_holding = (s == SessionState::Converged || s == SessionState::Manual) && params.trocar_following;
   }
 
   ControlCommand hold(const robot::JointVector& q) {
@@ -364,7 +365,7 @@ void ServoSession::cancel() {
     s.enterState(SessionState::Idle, Reason::None);
   } else {
     s.manual_twist.setZero();
-    s.follow_while_converged = false;  // STOP: exactly zero velocity from the next step, following included
+    s.follow_while_holding = false;  // STOP: exactly zero velocity from the next step, following included
   }
 }
 
@@ -549,14 +550,19 @@ ControlCommand ServoSession::controlStep(const JointState& js) {
     }
     case SessionState::Manual: {
       const bool fresh = s.now - s.manual_twist_time <= s.params.manual_twist_timeout_s;
-      if (!fresh || s.manual_twist.isZero(0.0)) return s.hold(js.position);  // dead-man / released keys
       in.mode = control::RcmMode::Velocity;
+      if (!fresh || s.manual_twist.isZero(0.0)) {  // dead-man / released keys: the camera holds
+        // docs/method.md §trocar-following: with following on, the RCM keeps following the port meanwhile.
+        if (!s.follow_while_holding) return s.hold(js.position);
+        in.task_camera.setZero();
+        break;
+      }
       in.task_camera = s.manual_twist;
       break;
     }
     case SessionState::Converged:
       // docs/method.md §trocar-following: converged, the view holds and the RCM keeps following the port.
-      if (!s.follow_while_converged) return s.hold(js.position);
+      if (!s.follow_while_holding) return s.hold(js.position);
       in.mode = control::RcmMode::Velocity;
       in.task_camera.setZero();
       break;

@@ -281,6 +281,55 @@ TEST(ServoSessionTrocarFollowing, MovesTheRcmTargetTowardsTheMeasuredWallForceOn
   EXPECT_FALSE(SessionParams{}.trocar_following);
 }
 
+// Teleoperation paused (keys released, then the dead-man timing out): with trocar following on the camera
+// holds (zero twist) while the RCM keeps following the measured force; STOP (cancel) gives exactly zero
+// velocity. Off (the paper), a paused teleoperation is exactly zero velocity.
+TEST(ServoSessionTrocarFollowing, PausedTeleoperationKeepsFollowingUntilStop) {
+  for (const bool following : {true, false}) {
+    SCOPED_TRACE(following ? "following" : "fixed RCM");
+    SessionParams params;
+    params.trocar_following = following;
+    Rig r;
+    ServoSession session{r.model, robot::tiltEndoscope(), r.camera, params};
+    ASSERT_TRUE(session.initialiseRcm(r.js));
+    ASSERT_TRUE(session.setManualTwist(Vector6d::Zero(), r.t));  // keys pressed and released
+    const Eigen::Vector3d p0 = session.feedback().p_trocar_world;
+    robot::KinematicsData kin(r.model);
+    const robot::LinkId optical = r.model.linkId(robot::tiltEndoscope().link_optical);
+    Eigen::Matrix<double, 6, Eigen::Dynamic> J(6, r.model.nq());
+    const auto tick = [&] {
+      robot::forwardKinematics(r.model, kin, r.js.position);
+      robot::linkJacobian(r.model, kin, optical, J);  // λ = 1: the RCM point is x_{i+1}
+      r.js.external_torque = J.topRows<3>().transpose() * Eigen::Vector3d(0.0, 1.0, 0.0);  // 1 N along world y
+      r.t += 0.005;
+      r.js.time_s = r.t;
+      const ControlCommand c = session.controlStep(r.js);
+      r.js.position = c.q_command;
+      return c;
+    };
+    ControlCommand c;
+    for (int k = 0; k < 100; ++k) c = tick();  // 0.5 s: past the 0.2 s dead-man timeout
+    ASSERT_EQ(session.feedback().state, SessionState::Manual);
+    if (following) {
+      EXPECT_TRUE(c.moving);
+      EXPECT_GT((session.feedback().p_trocar_world - p0).y(), 1e-3);
+    } else {
+      EXPECT_FALSE(c.moving);
+      EXPECT_TRUE(c.qd_command.isZero(0.0));
+      EXPECT_EQ(session.feedback().p_trocar_world, p0);
+    }
+    session.cancel();  // STOP
+    const Eigen::Vector3d stopped = session.feedback().p_trocar_world;
+    for (int k = 0; k < 20; ++k) {
+      c = tick();
+      EXPECT_FALSE(c.moving);
+      EXPECT_TRUE(c.qd_command.isZero(0.0));
+    }
+    EXPECT_EQ(session.feedback().p_trocar_world, stopped);
+    EXPECT_EQ(session.feedback().state, SessionState::Idle);
+  }
+}
+
 }  // namespace
 }  // namespace pivot::servo
 
