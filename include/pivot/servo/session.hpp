@@ -150,9 +150,10 @@ struct SessionParams {
   /// RCM target x_trocar moves towards the patient's port, estimated from JointState::external_torque and
   /// the model's Jacobians at the RCM point. Off by default: the paper's fixed RCM, and on a real arm the
   /// external-torque estimate also carries the scope's payload and friction errors, which must be
-  /// identified before the target may move on it. When on, a converged session keeps stepping the
-  /// controller with zero camera twist so that the RCM follows the port while the view holds, until
-  /// cancel() (STOP gives exactly zero velocity) or a new request.
+  /// identified before the target may move on it. When on, a converged session, and a paused
+  /// teleoperation (keys released or the dead-man timed out), keep stepping the controller with zero camera
+  /// twist so that the RCM follows the port while the view holds, until cancel() (STOP gives exactly zero
+  /// velocity) or a new request.
   bool trocar_following = false;
   control::TrocarFollowerParams trocar_follower;  ///< admittance, dead band, limits of the following
 };
