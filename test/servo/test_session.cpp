@@ -281,6 +281,22 @@ TEST(ServoSessionTrocarFollowing, MovesTheRcmTargetTowardsTheMeasuredWallForceOn
   EXPECT_FALSE(SessionParams{}.trocar_following);
 }
 
+// One 5 ms control step with the external torques of a 1 N wall force along world y at the RCM point
+// (λ = 1: x_{i+1}); the arm goes where it was commanded.
+ControlCommand stepWithWallForce(Rig& r, ServoSession& session) {
+  robot::KinematicsData kin(r.model);
+  const robot::LinkId optical = r.model.linkId(robot::tiltEndoscope().link_optical);
+  Eigen::Matrix<double, 6, Eigen::Dynamic> J(6, r.model.nq());
+  robot::forwardKinematics(r.model, kin, r.js.position);
+  robot::linkJacobian(r.model, kin, optical, J);
+  r.js.external_torque = J.topRows<3>().transpose() * Eigen::Vector3d(0.0, 1.0, 0.0);
+  r.t += 0.005;
+  r.js.time_s = r.t;
+  const ControlCommand c = session.controlStep(r.js);
+  r.js.position = c.q_command;
+  return c;
+}
+
 // Teleoperation paused (keys released, then the dead-man timing out): with trocar following on the camera
 // holds (zero twist) while the RCM keeps following the measured force; STOP (cancel) gives exactly zero
 // velocity. Off (the paper), a paused teleoperation is exactly zero velocity.
@@ -294,19 +310,7 @@ TEST(ServoSessionTrocarFollowing, PausedTeleoperationKeepsFollowingUntilStop) {
     ASSERT_TRUE(session.initialiseRcm(r.js));
     ASSERT_TRUE(session.setManualTwist(Vector6d::Zero(), r.t));  // keys pressed and released
     const Eigen::Vector3d p0 = session.feedback().p_trocar_world;
-    robot::KinematicsData kin(r.model);
-    const robot::LinkId optical = r.model.linkId(robot::tiltEndoscope().link_optical);
-    Eigen::Matrix<double, 6, Eigen::Dynamic> J(6, r.model.nq());
-    const auto tick = [&] {
-      robot::forwardKinematics(r.model, kin, r.js.position);
-      robot::linkJacobian(r.model, kin, optical, J);  // λ = 1: the RCM point is x_{i+1}
-      r.js.external_torque = J.topRows<3>().transpose() * Eigen::Vector3d(0.0, 1.0, 0.0);  // 1 N along world y
-      r.t += 0.005;
-      r.js.time_s = r.t;
-      const ControlCommand c = session.controlStep(r.js);
-      r.js.position = c.q_command;
-      return c;
-    };
+    const auto tick = [&] { return stepWithWallForce(r, session); };
     ControlCommand c;
     for (int k = 0; k < 100; ++k) c = tick();  // 0.5 s: past the 0.2 s dead-man timeout
     ASSERT_EQ(session.feedback().state, SessionState::Manual);
@@ -350,19 +354,7 @@ TEST(ServoSessionTrocarFollowing, ConvergedKeepsFollowingUntilStop) {
   for (int k = 0; k < session.params().final_confirm_frames; ++k) session.processFrame(r.frame(0, 0));
   ASSERT_EQ(session.feedback().state, SessionState::Converged);
   const Eigen::Vector3d p0 = session.feedback().p_trocar_world;
-  robot::KinematicsData kin(r.model);
-  const robot::LinkId optical = r.model.linkId(robot::tiltEndoscope().link_optical);
-  Eigen::Matrix<double, 6, Eigen::Dynamic> J(6, r.model.nq());
-  const auto tick = [&] {
-    robot::forwardKinematics(r.model, kin, r.js.position);
-    robot::linkJacobian(r.model, kin, optical, J);  // λ = 1: the RCM point is x_{i+1}
-    r.js.external_torque = J.topRows<3>().transpose() * Eigen::Vector3d(0.0, 1.0, 0.0);  // 1 N along world y
-    r.t += 0.005;
-    r.js.time_s = r.t;
-    const ControlCommand c = session.controlStep(r.js);
-    r.js.position = c.q_command;
-    return c;
-  };
+  const auto tick = [&] { return stepWithWallForce(r, session); };
   ControlCommand c;
   for (int k = 0; k < 100; ++k) c = tick();
   EXPECT_TRUE(c.moving);
