@@ -30,6 +30,7 @@ struct ScenarioOptions {
   std::vector<std::string> overrides;
   bool trocar_following = false;
   double view_jitter = scenario::Options{}.view_jitter;
+  double mpd_final_px = scenario::Options{}.mpd_final_px;
   bool dds = false;      ///< the simulator in a child process (pivot sim-serve), reached only through DDS
   int dds_domain = -1;   ///< its DDS domain (default ROS_DOMAIN_ID or 0)
 };
@@ -52,6 +53,7 @@ int runScenario(const ScenarioOptions& o) {
   options.condition_overrides = o.overrides;
   options.trocar_following = o.trocar_following;
   options.view_jitter = o.view_jitter;
+  options.mpd_final_px = o.mpd_final_px;
 #if PIVOT_HAVE_DDS
   if (o.dds) {
     options.make_backends = [o](const runtime::BackendRequest& request) {
@@ -102,6 +104,11 @@ const Command scenario_command{
       app.add_flag("--trocar-following", o->trocar_following,
                    "the RCM target follows the patient's port from the measured external torques (beyond the paper; "
                    "default off: the paper's fixed RCM)");
+      app.add_option("--mpd-final", o->mpd_final_px,
+                     "final convergence: the servo's MPD below this on 5 consecutive frames (px; the paper's 1.5, at most the "
+                     "intermediate vertices' 5; docs/method.md §D20)")
+          ->check(finiteIn(0.1, 5.0))
+          ->capture_default_str();
       app.add_option("--detector", o->detector, "feature detector")->check(CLI::IsMember({"sift", "orb", "akaze"}))->capture_default_str();
       app.add_option("--vision-latency", o->latency_s, "simulated image-to-task-error latency (s); frames arriving meanwhile are skipped")
           ->check(finiteIn(0.0, 1.0))

@@ -308,6 +308,7 @@ class Runner {
     servo::SessionParams p;
     p.homography.detector = vision::detectorFromName(o.detector);
     p.trocar_following = o.trocar_following;
+    p.mpd_final_px = o.mpd_final_px;
     return p;
   }
 

@@ -41,6 +41,8 @@ struct Options {
   std::string out_dir;                ///< results go to out_dir/<name>/; empty: nothing written
   bool write_figures = true;
   double servo_timeout_s = 40.0;      ///< simulated seconds before a servo counts as failed
+  /// Final-convergence threshold on the servo's MPD (servo::SessionParams::mpd_final_px, docs/method.md §D20).
+  double mpd_final_px = servo::SessionParams{}.mpd_final_px;
   /// Time from a frame's capture to its task error reaching the controller (image processing on one
   /// worker; frames arriving meanwhile are skipped). Simulated, so results do not depend on this machine.
   /// Two camera periods: one for the capture chain (camera head → capture card → memory: one to two frames

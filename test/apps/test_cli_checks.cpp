@@ -76,6 +76,8 @@ TEST_F(CliChecks, NonFiniteNumbersAreRefusedNamingTheOption) {
            {"sim-render --out " + path("x.png") + " --pan inf", "--pan"},
            {"sim-render --out " + path("x.png") + " --instruments 0.01 nan", "--instruments"},
            {"scenario any-to-any --vision-latency nan", "--vision-latency"},
+           {"scenario any-to-any --mpd-final nan", "--mpd-final"},
+           {"scenario any-to-any --mpd-final 7", "--mpd-final"},  // above the intermediate vertices' 5 px
            {"gui --duration nan", "--duration"},
            {"gui-load --seconds nan", "--seconds"},
            {"calibrate --images " + path("*.pgm") + " --square nan --out " + path("c.yaml"), "--square"},
