@@ -57,23 +57,22 @@ double systemSeconds() {
   return std::chrono::duration<double>(std::chrono::system_clock::now().time_since_epoch()).count();
 }
 
+/// @p T as the ground-truth message's position and quaternion (x, y, z, w).
+void setPose(const Eigen::Isometry3d& T, std::array<double, 3>& p, std::array<double, 4>& q) {
+  const Eigen::Quaterniond r(T.linear());
+  for (int i = 0; i < 3; ++i) p[i] = T.translation()[i];
+  q = {r.x(), r.y(), r.z(), r.w()};
+}
+
 dds::GroundTruthSample toSample(const sim::GroundTruth& truth, double stamp_s) {
   dds::GroundTruthSample s;
   s.stamp_s = stamp_s;
   s.time_s = truth.time_s;
   s.q.assign(truth.q.data(), truth.q.data() + truth.q.size());
-  const Eigen::Quaterniond qc(truth.T_world_camera.linear());
-  const Eigen::Quaterniond qp(truth.T_world_phantom.linear());
-  const Eigen::Quaterniond qt(truth.T_world_tissue.linear());
-  for (int i = 0; i < 3; ++i) {
-    s.camera_position[i] = truth.T_world_camera.translation()[i];
-    s.phantom_position[i] = truth.T_world_phantom.translation()[i];
-    s.tissue_position[i] = truth.T_world_tissue.translation()[i];
-    s.trocar_position[i] = truth.p_trocar_world[i];
-  }
-  s.camera_orientation = {qc.x(), qc.y(), qc.z(), qc.w()};
-  s.phantom_orientation = {qp.x(), qp.y(), qp.z(), qp.w()};
-  s.tissue_orientation = {qt.x(), qt.y(), qt.z(), qt.w()};
+  setPose(truth.T_world_camera, s.camera_position, s.camera_orientation);
+  setPose(truth.T_world_phantom, s.phantom_position, s.phantom_orientation);
+  setPose(truth.T_world_tissue, s.tissue_position, s.tissue_orientation);
+  for (int i = 0; i < 3; ++i) s.trocar_position[i] = truth.p_trocar_world[i];
   s.rcm_deviation_m = truth.rcm_deviation_m;
   s.insertion_m = truth.insertion_m;
   s.wall_force_n = truth.wall_force_n;

@@ -3,6 +3,7 @@
 #include <pivot/dds/peers.hpp>
 #include <pivot/dds/robot_backends.hpp>
 
+#include <array>
 #include <cstdlib>
 #include <chrono>
 #include <cmath>
@@ -54,6 +55,14 @@ std::string cleanNamespace(const std::string& ns) {
 
 /// The simulator's world over DDS: ground truth from rt/pivot/sim/ground_truth, scene controls and
 /// limit counts through rt/pivot/sim/act. Holds the child process, if any, for as long as it lives.
+/// A pose from the ground-truth message's position and quaternion (x, y, z, w).
+Eigen::Isometry3d poseOf(const std::array<double, 3>& p, const std::array<double, 4>& q) {
+  Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
+  T.translation() = Eigen::Vector3d(p[0], p[1], p[2]);
+  T.linear() = Eigen::Quaterniond(q[3], q[0], q[1], q[2]).normalized().toRotationMatrix();
+  return T;
+}
+
 class DdsWorld final : public runtime::WorldPort {
  public:
   DdsWorld(std::shared_ptr<Domain> domain, std::shared_ptr<SimServeProcess> process)
@@ -73,19 +82,9 @@ class DdsWorld final : public runtime::WorldPort {
     if (!truth_.latest(s)) return t;
     t.time_s = s.time_s;
     t.q = Eigen::Map<const Eigen::VectorXd>(s.q.data(), static_cast<Eigen::Index>(s.q.size()));
-    t.T_world_camera.translation() = Eigen::Vector3d(s.camera_position[0], s.camera_position[1], s.camera_position[2]);
-    t.T_world_camera.linear() =
-        Eigen::Quaterniond(s.camera_orientation[3], s.camera_orientation[0], s.camera_orientation[1],
-                           s.camera_orientation[2]).normalized().toRotationMatrix();
-    t.T_world_phantom.translation() =
-        Eigen::Vector3d(s.phantom_position[0], s.phantom_position[1], s.phantom_position[2]);
-    t.T_world_phantom.linear() =
-        Eigen::Quaterniond(s.phantom_orientation[3], s.phantom_orientation[0], s.phantom_orientation[1],
-                           s.phantom_orientation[2]).normalized().toRotationMatrix();
-    t.T_world_tissue.translation() = Eigen::Vector3d(s.tissue_position[0], s.tissue_position[1], s.tissue_position[2]);
-    t.T_world_tissue.linear() =
-        Eigen::Quaterniond(s.tissue_orientation[3], s.tissue_orientation[0], s.tissue_orientation[1],
-                           s.tissue_orientation[2]).normalized().toRotationMatrix();
+    t.T_world_camera = poseOf(s.camera_position, s.camera_orientation);
+    t.T_world_phantom = poseOf(s.phantom_position, s.phantom_orientation);
+    t.T_world_tissue = poseOf(s.tissue_position, s.tissue_orientation);
     t.p_trocar_world = Eigen::Vector3d(s.trocar_position[0], s.trocar_position[1], s.trocar_position[2]);
     t.rcm_deviation_m = s.rcm_deviation_m;
     t.insertion_m = s.insertion_m;
