@@ -207,6 +207,7 @@ const std::vector<ReportedMetric>& reportedMetrics() {
       {"final_mpd_px.mean", "final MPD (confirming frames)", "px"},
       {"final_mpd_breath_px.median", "MPD over one breath after convergence, median", "px"},
       {"tip_deviation_mm", "tip deviation", "mm"},
+      {"tip_deviation_image_mm", "tip deviation at the converging image", "mm"},
       {"execution_time_s", "execution time", "s"},
   };
   return metrics;

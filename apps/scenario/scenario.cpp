@@ -21,6 +21,7 @@
 #include <fstream>
 #include <iomanip>
 #include <numbers>
+#include <optional>
 #include <random>
 #include <sstream>
 #include <stdexcept>
@@ -212,6 +213,14 @@ class Runner {
     const servo::View& goal = graph.view(target);
     const runtime::WorldTruth end = world_.truth();
     if (!goal.ground_truth_camera_phantom) throw std::runtime_error("the target view has no ground truth");
+    if (outcome.state == SessionState::Converged && !samples_.empty()) {
+      // The sample nearest the capture of the frame whose analysis converged (applied a vision latency later).
+      const double t_image = outcome.duration_s - options_.vision_latency_s;
+      const auto nearest = std::min_element(samples_.begin(), samples_.end(), [&](const Sample& a, const Sample& b) {
+        return std::abs(a.time_s - t_image) < std::abs(b.time_s - t_image);
+      });
+      if (nearest->tip_deviation_m >= 0) m.tip_deviation_image_mm = 1e3 * nearest->tip_deviation_m;
+    }
     // The view as captured, relative to the tissue it shows (which breathes), placed where that tissue is now.
     const Eigen::Isometry3d T_target = end.T_world_tissue * *goal.ground_truth_camera_phantom;
     m.tip_deviation_mm = 1e3 * (end.T_world_camera.translation() - T_target.translation()).norm();
@@ -402,6 +411,8 @@ class Runner {
     for (int v : out.path) path_text += (path_text.empty() ? "" : " -> ") + std::to_string(v);
     say("servo to view " + std::to_string(target) + " along " + path_text);
     const double t0 = runtime_.clock().now();
+    // The target view's camera relative to the tissue it shows (ground truth, for the tip deviation per sample).
+    const std::optional<Eigen::Isometry3d> target_in_tissue = runtime_.session().graphSnapshot().view(target).ground_truth_camera_phantom;
     int last_index = 0;
     double last_report = t0;
     const auto keep_running = [&](const runtime::Telemetry& tele) {
@@ -420,6 +431,7 @@ class Runner {
         s.next_vertex = f.path_index < static_cast<int>(f.path.size()) ? f.path[static_cast<std::size_t>(f.path_index)] : -1;
         s.q = gt.q;
         s.camera_position = gt.T_world_camera.translation();
+        if (target_in_tissue) s.tip_deviation_m = (s.camera_position - (gt.T_world_tissue * *target_in_tissue).translation()).norm();
         samples_.push_back(std::move(s));
         if (f.path_index != last_index) switch_times_.push_back(tele.time_s - t0);
       }
@@ -512,6 +524,7 @@ nlohmann::json metricsJson(const Metrics& m) {
       {"final_mpd_breath_px", {{"median", orNull(m.final_mpd_breath_median_px)}, {"max", orNull(m.final_mpd_breath_max_px)},
                                {"period_s", m.breath_period_s}, {"frames", m.final_mpd_breath_frames}}},
       {"tip_deviation_mm", orNull(m.tip_deviation_mm)},
+      {"tip_deviation_image_mm", orNull(m.tip_deviation_image_mm)},
       {"joint_deviation_deg", {{"mean", m.joint_deviation_mean_deg}, {"std", m.joint_deviation_std_deg}}},
       {"camera_motion_mm", m.camera_motion_mm},
       {"camera_rotation_deg", m.camera_rotation_deg},
@@ -549,14 +562,15 @@ void writeResults(const Metrics& m, const fs::path& dir, bool figures) {
   csv << "time_s,rcm_deviation_mm,rcm_deviation_true_mm,wall_force_n,e_vx,e_vy,e_vz,e_wx,e_wy,e_wz,mpd_px,current_vertex,target_vertex,next_vertex";
   const Eigen::Index joints = m.samples.empty() ? 0 : m.samples.front().q.size();
   for (Eigen::Index j = 1; j <= joints; ++j) csv << ",q" << j;
-  csv << ",camera_x,camera_y,camera_z\n";
+  csv << ",camera_x,camera_y,camera_z,tip_deviation_mm\n";
   csv.precision(9);
   for (const Sample& s : m.samples) {
     csv << s.time_s << ',' << 1e3 * s.rcm_deviation_m << ',' << 1e3 * s.rcm_deviation_true_m << ',' << s.wall_force_n;
     for (int k = 0; k < 6; ++k) csv << ',' << s.task_error[k];
     csv << ',' << s.mpd_px << ',' << s.current_vertex << ',' << s.target_vertex << ',' << s.next_vertex;
     for (int j = 0; j < s.q.size(); ++j) csv << ',' << s.q[j];
-    csv << ',' << s.camera_position.x() << ',' << s.camera_position.y() << ',' << s.camera_position.z() << '\n';
+    csv << ',' << s.camera_position.x() << ',' << s.camera_position.y() << ',' << s.camera_position.z() << ','
+        << (s.tip_deviation_m >= 0 ? 1e3 * s.tip_deviation_m : -1.0) << '\n';
   }
   writeText(dir / "timeseries.csv", csv.str());
   for (const auto& [file, image] : m.snapshots) {

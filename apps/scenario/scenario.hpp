@@ -71,6 +71,9 @@ struct Sample {
   int current_vertex = -1, target_vertex = -1, next_vertex = -1;
   robot::JointVector q;
   Eigen::Vector3d camera_position = Eigen::Vector3d::Zero();
+  /// Ground truth: the camera's distance from the pose that gives the target view, in the tissue frame
+  /// (as Metrics::tip_deviation_mm); −1 when the target view has no ground truth.
+  double tip_deviation_m = -1.0;
 };
 
 /// The metrics of one scenario, defined as in the paper (§clin_res, Tab. repositioning).
@@ -94,9 +97,13 @@ struct Metrics {
   double final_mpd_breath_median_px = -1, final_mpd_breath_max_px = -1;
   int final_mpd_breath_frames = 0;     ///< frames with a valid homography over that breath
   double breath_period_s = 0;          ///< the breathing period of the world (0: no breathing)
-  /// Camera position at convergence vs. the pose that gives the target view there (relative to the
-  /// phantom, which moves with repositioning and breathing).
+  /// Camera position 0.1 s after convergence vs. the pose that gives the target view there (relative to the
+  /// tissue, which moves with repositioning and breathing; docs/method.md §periodic-convergence).
   double tip_deviation_mm = -1;
+  /// The same at the capture of the frame that completed convergence (its time: convergence − the vision
+  /// latency): how well the servo reproduced the view, without the patient's motion during the image
+  /// latency and the 0.1 s after (docs/method.md §periodic-convergence). −1 without convergence.
+  double tip_deviation_image_mm = -1;
   double joint_deviation_mean_deg = 0, joint_deviation_std_deg = 0;  ///< final q vs. q at the target view
   double camera_motion_mm = 0;         ///< ‖Δx_{i+1}‖ from servo start to end
   double camera_rotation_deg = 0;      ///< angle-axis angle from servo start to end
