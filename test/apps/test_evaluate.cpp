@@ -50,7 +50,7 @@ TEST(Evaluate, TwoTrialsOfTheShortestScenarioWriteEveryOutput) {
   EXPECT_EQ(s["success_rate_ci95"].size(), 2u);
   EXPECT_EQ(s["failures"].size(), 2u - s["successes"].get<std::size_t>());
   for (const char* key : {"rcm_deviation_true_mm.max", "rcm_deviation_mm.max", "wall_force_n.max", "final_mpd_px.mean",
-                          "tip_deviation_mm", "execution_time_s", "limit_violations"}) {
+                          "tip_deviation_mm", "tip_deviation_image_mm", "execution_time_s", "limit_violations"}) {
     ASSERT_TRUE(s["metrics"].contains(key)) << key;
     for (const char* p : {"p50", "p95", "max"}) EXPECT_TRUE(s["metrics"][key][p].is_number()) << key << " " << p;
   }
@@ -61,7 +61,7 @@ TEST(Evaluate, TwoTrialsOfTheShortestScenarioWriteEveryOutput) {
   const std::string report = read(dir / "report.md");
   EXPECT_NE(report.find("| any-to-any |"), std::string::npos);
   for (const char* png : {"hist_rcm_deviation_true_mm_max.png", "hist_wall_force_n_max.png", "hist_final_mpd_px_mean.png",
-                          "hist_tip_deviation_mm.png", "hist_execution_time_s.png"}) {
+                          "hist_tip_deviation_mm.png", "hist_tip_deviation_image_mm.png", "hist_execution_time_s.png"}) {
     EXPECT_GT(fs::file_size(dir / png), 1000u) << png;
   }
   EXPECT_TRUE(fs::exists(dir / "trials" / "any-to-any_3" / "any-to-any" / "metrics.json"));

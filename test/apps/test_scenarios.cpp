@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <cstdio>
 
 namespace pivot::scenario {
@@ -92,6 +93,10 @@ TEST(Scenario, RealisticWorldAnyToAnyConvergesAndTrocarFollowingLowersTheTrueRcm
     EXPECT_LT(m->final_mpd_mean_px, 1.5);
     EXPECT_LT(m->rcm_true_max_mm, 3.0);
     EXPECT_LT(m->tip_deviation_mm, 3.0);
+    // The tip deviation at the capture of the frame that completed convergence (docs/method.md
+    // §periodic-convergence): measured, and of the size of the one 0.1 s later (no systematic latency error).
+    EXPECT_GE(m->tip_deviation_image_mm, 0.0);
+    EXPECT_LT(std::abs(m->tip_deviation_image_mm - m->tip_deviation_mm), 0.5);
     // Both RCM metrics measured, and they differ: the model's is not the truth.
     EXPECT_GT(m->rcm_true_mean_mm, 0.0);
     EXPECT_GT(m->wall_force_mean_n, 0.0);
@@ -115,7 +120,7 @@ TEST(Scenario, RealisticWorldAnyToAnyConvergesAndTrocarFollowingLowersTheTrueRcm
   // metrics.json carries both metrics, the wall force, the conditions and the following flag.
   const std::string json = metricsJsonText(following);
   for (const char* key : {"\"rcm_deviation_mm\"", "\"rcm_deviation_true_mm\"", "\"wall_force_n\"", "\"conditions\": \"realistic\"",
-                          "\"trocar_following\": true", "\"final_mpd_breath_px\"", "\"median\""}) {
+                          "\"trocar_following\": true", "\"final_mpd_breath_px\"", "\"median\"", "\"tip_deviation_image_mm\""}) {
     EXPECT_NE(json.find(key), std::string::npos) << key << " missing from\n" << json;
   }
   // The printed table shows both RCM deviations.
