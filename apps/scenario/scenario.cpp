@@ -102,6 +102,12 @@ double median(std::vector<double> v) {
   return 0.5 * (*mid + *std::max_element(v.begin(), mid));
 }
 
+// The camera's distance from the pose that gives a view whose camera, relative to the tissue it shows, is
+// @p camera_in_tissue: that tissue placed where it is in @p truth (it breathes and is repositioned).
+double tipDeviation(const runtime::WorldTruth& truth, const Eigen::Isometry3d& camera_in_tissue) {
+  return (truth.T_world_camera.translation() - (truth.T_world_tissue * camera_in_tissue).translation()).norm();
+}
+
 // The world's conditions as the simulator builds them (for the breathing period).
 sim::Conditions conditionsOf(const Options& o, const std::vector<std::string>& overrides) {
   sim::Conditions c = sim::loadConditions(o.conditions);
@@ -221,9 +227,7 @@ class Runner {
       });
       if (nearest->tip_deviation_m >= 0) m.tip_deviation_image_mm = 1e3 * nearest->tip_deviation_m;
     }
-    // The view as captured, relative to the tissue it shows (which breathes), placed where that tissue is now.
-    const Eigen::Isometry3d T_target = end.T_world_tissue * *goal.ground_truth_camera_phantom;
-    m.tip_deviation_mm = 1e3 * (end.T_world_camera.translation() - T_target.translation()).norm();
+    m.tip_deviation_mm = 1e3 * tipDeviation(end, *goal.ground_truth_camera_phantom);
     const Eigen::VectorXd dq_deg = (end.q - goal.joint_positions).cwiseAbs() / kDeg;
     m.joint_deviation_mean_deg = dq_deg.mean();
     m.joint_deviation_std_deg = std::sqrt((dq_deg.array() - dq_deg.mean()).square().mean());
@@ -431,7 +435,7 @@ class Runner {
         s.next_vertex = f.path_index < static_cast<int>(f.path.size()) ? f.path[static_cast<std::size_t>(f.path_index)] : -1;
         s.q = gt.q;
         s.camera_position = gt.T_world_camera.translation();
-        if (target_in_tissue) s.tip_deviation_m = (s.camera_position - (gt.T_world_tissue * *target_in_tissue).translation()).norm();
+        if (target_in_tissue) s.tip_deviation_m = tipDeviation(gt, *target_in_tissue);
         samples_.push_back(std::move(s));
         if (f.path_index != last_index) switch_times_.push_back(tele.time_s - t0);
       }

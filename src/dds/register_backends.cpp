@@ -53,8 +53,6 @@ std::string cleanNamespace(const std::string& ns) {
   return out;
 }
 
-/// The simulator's world over DDS: ground truth from rt/pivot/sim/ground_truth, scene controls and
-/// limit counts through rt/pivot/sim/act. Holds the child process, if any, for as long as it lives.
 /// A pose from the ground-truth message's position and quaternion (x, y, z, w).
 Eigen::Isometry3d poseOf(const std::array<double, 3>& p, const std::array<double, 4>& q) {
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
@@ -62,6 +60,9 @@ Eigen::Isometry3d poseOf(const std::array<double, 3>& p, const std::array<double
   T.linear() = Eigen::Quaterniond(q[3], q[0], q[1], q[2]).normalized().toRotationMatrix();
   return T;
 }
+
+/// The simulator's world over DDS: ground truth from rt/pivot/sim/ground_truth, scene controls and
+/// limit counts through rt/pivot/sim/act. Holds the child process, if any, for as long as it lives.
 
 class DdsWorld final : public runtime::WorldPort {
  public:
