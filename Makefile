@@ -31,8 +31,9 @@ examples-installed: build
 # Debug (assertions on, Eigen's size checks included) at -O1, as the sanitizers' documentation advises: at -O0
 # the finite-difference and inverse-kinematics tests run 5-10x slower. -g1: line tables only (file:line in the
 # sanitizers' reports) at a fraction of full debug information's compile and link time.
+# PIVOT_TEST_LABELS=unit: only the suites that run here are built.
 sanitize: setup
-	cmake -S . -B $(BUILD_ASAN) -G Ninja -DCMAKE_BUILD_TYPE=Debug "-DCMAKE_CXX_FLAGS_DEBUG=-g1 -O1" "-DCMAKE_C_FLAGS_DEBUG=-g1 -O1" -DPIVOT_SANITIZE=ON -DPIVOT_BUILD_BENCH=OFF -DPIVOT_BUILD_EXAMPLES=OFF $(CMAKE_FLAGS)
+	cmake -S . -B $(BUILD_ASAN) -G Ninja -DCMAKE_BUILD_TYPE=Debug "-DCMAKE_CXX_FLAGS_DEBUG=-g1 -O1" "-DCMAKE_C_FLAGS_DEBUG=-g1 -O1" -DPIVOT_SANITIZE=ON -DPIVOT_BUILD_BENCH=OFF -DPIVOT_BUILD_EXAMPLES=OFF -DPIVOT_TEST_LABELS=unit $(CMAKE_FLAGS)
 	cmake --build $(BUILD_ASAN) -j $(JOBS)
 	ASAN_OPTIONS=detect_leaks=1:abort_on_error=1 UBSAN_OPTIONS=print_stacktrace=1:halt_on_error=1 \
 	  ctest --test-dir $(BUILD_ASAN) --output-on-failure -j $(JOBS) -L unit

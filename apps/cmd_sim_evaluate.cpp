@@ -17,6 +17,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <chrono>
 #include <csignal>
 #include <cstdio>
@@ -44,6 +45,7 @@ struct EvaluateOptions {
   bool trocar_following = false;
   std::vector<std::string> overrides;
   double trial_timeout_s = 900.0;
+  bool resume = false;
 };
 
 std::string quoted(const std::string& s) {
@@ -155,6 +157,49 @@ void finish(Job& job, int status, bool timed_out, double wall_s, double timeout_
   }
 }
 
+// --resume: the trials of an earlier run into the same folder (its trials.csv) that this run would repeat, when
+// that run had the same conditions, trocar following and overrides; a trial cut short is not in trials.csv and
+// runs again. Each one's folder under trials/ is kept. Nothing to resume from is not an error.
+std::vector<evaluation::Trial> resumedTrials(const EvaluateOptions& o, const fs::path& out, const std::vector<Job>& jobs) {
+  const fs::path csv = out / "trials.csv", summary = out / "summary.json";
+  if (!fs::exists(csv)) return {};
+  if (!fs::exists(summary)) throw std::runtime_error("--resume: " + csv.string() + " has no summary.json beside it");
+  nlohmann::json s;
+  try {
+    s = nlohmann::json::parse(readFile(summary));
+  } catch (const std::exception& e) {
+    throw std::runtime_error("--resume: " + summary.string() + " is not JSON: " + e.what());
+  }
+  const auto differs = [&](const std::string& what, const std::string& before, const std::string& now) {
+    if (before != now) {
+      throw std::runtime_error("--resume: " + out.string() + " was run with " + what + " " + before + ", this run has " + now +
+                               ": use another --out");
+    }
+  };
+  differs("conditions", s.value("conditions", std::string("?")), o.conditions);
+  differs("trocar following", s.value("trocar_following", false) ? "on" : "off", o.trocar_following ? "on" : "off");
+  differs("overrides", s.value("overrides", nlohmann::json::array()).dump(), nlohmann::json(o.overrides).dump());
+  std::vector<evaluation::Trial> earlier;
+  try {
+    earlier = evaluation::parseTrialsCsv(readFile(csv));
+  } catch (const std::exception& e) {
+    throw std::runtime_error("--resume: " + std::string(e.what()));
+  }
+  std::vector<evaluation::Trial> kept;  // in the file's order (the order they finished in)
+  for (evaluation::Trial& t : earlier) {
+    const auto job = std::find_if(jobs.begin(), jobs.end(), [&](const Job& j) {
+      return j.trial.scenario == t.scenario && j.trial.seed == t.seed;
+    });
+    const bool repeated = std::any_of(kept.begin(), kept.end(), [&](const evaluation::Trial& k) {
+      return k.scenario == t.scenario && k.seed == t.seed;
+    });
+    if (job == jobs.end() || repeated) continue;
+    t.command = job->trial.command;
+    kept.push_back(t);
+  }
+  return kept;
+}
+
 int runEvaluate(const EvaluateOptions& o) {
   std::vector<std::string> names;
   if (o.scenarios.empty() || o.scenarios == "all") {
@@ -184,6 +229,7 @@ int runEvaluate(const EvaluateOptions& o) {
   setup.seed0 = o.seed0;
   setup.jobs = o.jobs;
   setup.scenarios = names;
+  setup.overrides = o.overrides;
   std::string common;  // the options every trial shares, as typed
   common += " --conditions " + quoted(o.conditions);
   if (o.trocar_following) common += " --trocar-following";
@@ -217,13 +263,28 @@ int runEvaluate(const EvaluateOptions& o) {
     }
   }
 
+  std::vector<evaluation::Trial> done;
+  if (o.resume) {
+    done = resumedTrials(o, out, jobs);
+    setup.resumed_trials = static_cast<int>(done.size());
+    std::erase_if(jobs, [&](const Job& j) {
+      return std::any_of(done.begin(), done.end(), [&](const evaluation::Trial& t) {
+        return t.scenario == j.trial.scenario && t.seed == j.trial.seed;
+      });
+    });
+  }
+  const std::size_t total = done.size() + jobs.size();
+
   const auto t0 = Clock::now();
   const auto seconds = [](Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); };
-  std::vector<evaluation::Trial> done;
   std::vector<Running> running;
   std::size_t next = 0;
-  std::fprintf(stderr, "pivot evaluate: %zu trials (%zu scenarios x %d seeds from %llu), %d at a time -> %s\n", jobs.size(),
+  std::fprintf(stderr, "pivot evaluate: %zu trials (%zu scenarios x %d seeds from %llu), %d at a time -> %s\n", total,
                names.size(), o.trials, static_cast<unsigned long long>(o.seed0), o.jobs, o.out.c_str());
+  if (o.resume) {
+    std::fprintf(stderr, "pivot evaluate: resuming: %d of %zu trials already done in %s, %zu to run\n", setup.resumed_trials,
+                 total, o.out.c_str(), jobs.size());
+  }
   struct sigaction stop_action {};
   stop_action.sa_handler = onEvaluateStopSignal;
   sigemptyset(&stop_action.sa_mask);
@@ -261,8 +322,9 @@ int runEvaluate(const EvaluateOptions& o) {
       finish(job, status, it->timed_out, seconds(it->start, Clock::now()), o.trial_timeout_s);
       done.push_back(job.trial);
       const double elapsed = seconds(t0, Clock::now());
-      const double eta = elapsed / static_cast<double>(done.size()) * static_cast<double>(jobs.size() - done.size());
-      std::fprintf(stderr, "[%zu/%zu] %s seed %llu: %s (%.1f s)  elapsed %s, ETA %s\n", done.size(), jobs.size(),
+      const auto ran = static_cast<double>(done.size() - static_cast<std::size_t>(setup.resumed_trials));
+      const double eta = elapsed / ran * static_cast<double>(total - done.size());
+      std::fprintf(stderr, "[%zu/%zu] %s seed %llu: %s (%.1f s)  elapsed %s, ETA %s\n", done.size(), total,
                    job.trial.scenario.c_str(), static_cast<unsigned long long>(job.trial.seed),
                    job.trial.success ? "success" : ("FAILED: " + job.trial.reason).c_str(), job.trial.wall_time_s,
                    clockText(elapsed).c_str(), clockText(eta).c_str());
@@ -281,12 +343,14 @@ int runEvaluate(const EvaluateOptions& o) {
   int ok = 0;
   for (const evaluation::Trial& t : done) ok += t.success ? 1 : 0;
   if (cut_short) {
-    std::fprintf(stderr, "pivot evaluate: cut short after %zu of %zu trials (outputs cover those)\n", done.size(), jobs.size());
+    std::fprintf(stderr, "pivot evaluate: cut short after %zu of %zu trials (outputs cover those; --resume runs the rest)\n",
+                 done.size(), total);
     return 130;
   }
-  std::fprintf(stderr, "%d of %zu trials succeeded in %s (%.2f trials/min) -> %s/summary.json, trials.csv, report.md\n", ok,
-               done.size(), clockText(setup.wall_time_s).c_str(), static_cast<double>(done.size()) / (setup.wall_time_s / 60.0),
-               o.out.c_str());
+  const std::size_t ran = done.size() - static_cast<std::size_t>(setup.resumed_trials);
+  std::fprintf(stderr, "%d of %zu trials succeeded; %zu run in %s (%.2f trials/min) -> %s/summary.json, trials.csv, report.md\n",
+               ok, done.size(), ran, clockText(setup.wall_time_s).c_str(),
+               setup.wall_time_s > 0 ? static_cast<double>(ran) / (setup.wall_time_s / 60.0) : 0.0, o.out.c_str());
   std::printf("%s", evaluation::reportMarkdown(done, setup).c_str());
   return ok == static_cast<int>(done.size()) ? 0 : 2;
 }
@@ -305,6 +369,9 @@ const Command evaluate_command{
       app.add_option("--out", o->out, "results folder: summary.json, trials.csv, report.md, hist_*.png, trials/")->required();
       app.add_flag("--trocar-following", o->trocar_following, "run every trial with trocar following (pivot scenario --trocar-following)");
       app.add_option("--set", o->overrides, "override one condition in every trial, e.g. --set patient.port_amplitude_m=0.003 (repeatable)");
+      app.add_flag("--resume", o->resume,
+                   "keep the trials an earlier run into --out already finished (same conditions, following, overrides) "
+                   "and run only the rest");
       app.add_option("--trial-timeout", o->trial_timeout_s, "wall-clock seconds before a trial is killed and counted as failed")
           ->check(finiteIn(1.0, 86400.0))
           ->capture_default_str();

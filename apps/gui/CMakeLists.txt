@@ -15,6 +15,12 @@ add_library(pivot_gui_client STATIC http_client.cpp load_attacks.cpp)
 target_include_directories(pivot_gui_client PUBLIC ${CMAKE_CURRENT_SOURCE_DIR})
 target_link_libraries(pivot_gui_client PUBLIC nlohmann_json::nlohmann_json Threads::Threads PRIVATE Boost::headers pivot_options)
 
+# Under the sanitizers (a Debug -O1 build) the Boost.Beast files are compiled at -O0: -O1 takes 1.7× as long
+# on Beast's inlined templates (about 170 s against 100 s each, 2-core machine), and their tests move a few kB.
+if(PIVOT_SANITIZE)
+  set_source_files_properties(http_server.cpp http_client.cpp PROPERTIES COMPILE_OPTIONS -O0)
+endif()
+
 add_library(pivot_gui STATIC live_system.cpp)
 target_link_libraries(pivot_gui PUBLIC pivot_gui_http pivot::runtime pivot::servo pivot::sim ${OpenCV_LIBS} PRIVATE pivot_options)
 

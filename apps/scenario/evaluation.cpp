@@ -249,9 +249,13 @@ std::string summaryJson(const std::vector<Trial>& trials, const EvaluationSetup&
                       {"trials_per_scenario", setup.trials_per_scenario},
                       {"seed0", setup.seed0},
                       {"jobs", setup.jobs},
+                      {"overrides", setup.overrides},
                       {"command", setup.command_line},
                       {"wall_time_s", setup.wall_time_s},
-                      {"trials_per_minute", minutes > 0 ? number(static_cast<double>(trials.size()) / minutes) : nullptr},
+                      {"resumed_trials", setup.resumed_trials},
+                      {"trials_per_minute",
+                       minutes > 0 ? number(static_cast<double>(trials.size() - static_cast<std::size_t>(setup.resumed_trials)) / minutes)
+                                   : nullptr},
                       {"scenarios", scenarios}};
   return j.dump(2) + "\n";
 }
@@ -273,6 +277,102 @@ std::string trialsCsv(const std::vector<Trial>& trials) {
     csv << '\n';
   }
   return csv.str();
+}
+
+namespace {
+
+/// The fields of one trials.csv line (RFC 4180 quoting as csvField writes it; no line breaks in fields).
+std::vector<std::string> csvFields(const std::string& line, std::size_t line_number) {
+  std::vector<std::string> fields(1);
+  bool quoted = false;
+  for (std::size_t i = 0; i < line.size(); ++i) {
+    const char c = line[i];
+    if (quoted) {
+      if (c == '"' && i + 1 < line.size() && line[i + 1] == '"') {
+        fields.back() += '"';
+        ++i;
+      } else if (c == '"') {
+        quoted = false;
+      } else {
+        fields.back() += c;
+      }
+    } else if (c == '"' && fields.back().empty()) {
+      quoted = true;
+    } else if (c == ',') {
+      fields.emplace_back();
+    } else {
+      fields.back() += c;
+    }
+  }
+  if (quoted) throw std::runtime_error("trials.csv line " + std::to_string(line_number) + ": unterminated quote");
+  return fields;
+}
+
+double csvNumber(const std::string& field, std::size_t line_number, const std::string& column) {
+  std::size_t used = 0;
+  double v = 0.0;
+  try {
+    v = std::stod(field, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (field.empty() || used != field.size()) {
+    throw std::runtime_error("trials.csv line " + std::to_string(line_number) + ": " + column + " '" + field +
+                             "' is not a number");
+  }
+  return v;
+}
+
+}  // namespace
+
+std::vector<Trial> parseTrialsCsv(const std::string& text) {
+  static const std::vector<std::string> kFixed{"scenario", "seed", "success", "exit_code", "wall_time_s", "reason"};
+  std::istringstream in(text);
+  std::string line;
+  std::size_t line_number = 0;
+  std::vector<std::string> header;
+  std::vector<Trial> trials;
+  while (std::getline(in, line)) {
+    ++line_number;
+    if (!line.empty() && line.back() == '\r') line.pop_back();
+    if (line.empty()) continue;
+    std::vector<std::string> fields = csvFields(line, line_number);
+    if (header.empty()) {
+      if (fields.size() < kFixed.size() || !std::equal(kFixed.begin(), kFixed.end(), fields.begin())) {
+        throw std::runtime_error("trials.csv line 1: not a pivot evaluate trials.csv (the header starts "
+                                 "scenario,seed,success,exit_code,wall_time_s,reason)");
+      }
+      header = std::move(fields);
+      continue;
+    }
+    if (fields.size() != header.size()) {
+      throw std::runtime_error("trials.csv line " + std::to_string(line_number) + ": " + std::to_string(fields.size()) +
+                               " fields, the header has " + std::to_string(header.size()));
+    }
+    Trial t;
+    t.scenario = fields[0];
+    if (t.scenario.empty()) throw std::runtime_error("trials.csv line " + std::to_string(line_number) + ": no scenario");
+    const double seed = csvNumber(fields[1], line_number, "seed");
+    if (!(seed >= 0.0) || seed != std::floor(seed) || seed > 9.007199254740992e15) {
+      throw std::runtime_error("trials.csv line " + std::to_string(line_number) + ": seed '" + fields[1] +
+                               "' is not a non-negative integer");
+    }
+    t.seed = static_cast<std::uint64_t>(seed);
+    const double success = csvNumber(fields[2], line_number, "success");
+    if (success != 0.0 && success != 1.0) {
+      throw std::runtime_error("trials.csv line " + std::to_string(line_number) + ": success must be 0 or 1");
+    }
+    t.success = success == 1.0;
+    t.exit_code = static_cast<int>(csvNumber(fields[3], line_number, "exit_code"));
+    t.wall_time_s = csvNumber(fields[4], line_number, "wall_time_s");
+    t.reason = fields[5];
+    for (std::size_t k = kFixed.size(); k < fields.size(); ++k) {
+      if (!fields[k].empty()) t.metrics[header[k]] = csvNumber(fields[k], line_number, header[k]);
+    }
+    trials.push_back(std::move(t));
+  }
+  if (header.empty()) throw std::runtime_error("trials.csv is empty");
+  return trials;
 }
 
 std::string reportMarkdown(const std::vector<Trial>& trials, const EvaluationSetup& setup) {

@@ -52,8 +52,10 @@ struct EvaluationSetup {
   std::uint64_t seed0 = 1;
   int jobs = 1;
   std::vector<std::string> scenarios;
+  std::vector<std::string> overrides;  ///< the --set overrides every trial ran with
   std::string command_line;    ///< how evaluate was called
-  double wall_time_s = 0.0;    ///< the whole evaluation
+  double wall_time_s = 0.0;    ///< this run of the evaluation
+  int resumed_trials = 0;      ///< trials taken over from an earlier run of the same folder (--resume)
 };
 
 /// The metrics that get a histogram and a column in report.md's table: key, title, unit.
@@ -67,6 +69,9 @@ const std::vector<ReportedMetric>& reportedMetrics();
 std::string summaryJson(const std::vector<Trial>& trials, const EvaluationSetup& setup);
 /// trials.csv: one row per trial, one column per metric (the union over trials; empty when missing).
 std::string trialsCsv(const std::vector<Trial>& trials);
+/// The trials of a trials.csv written by trialsCsv (Trial::command is not in the file and stays empty).
+/// @throws std::runtime_error naming the line when the text is not such a file (header, field count, numbers).
+std::vector<Trial> parseTrialsCsv(const std::string& text);
 /// report.md: the table, every failure with its seed, reason and reproducing command, the figures.
 std::string reportMarkdown(const std::vector<Trial>& trials, const EvaluationSetup& setup);
 /// Writes summary.json, trials.csv, report.md and hist_<metric>.png (OpenCV drawing) into @p dir.

@@ -1,6 +1,7 @@
 add_library(pivot_control
   homography_task.cpp
   rcm_controller.cpp
+  svd.cpp
   trocar_follower.cpp)
 add_library(pivot::control ALIAS pivot_control)
 target_include_directories(pivot_control PUBLIC

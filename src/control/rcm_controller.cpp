@@ -338,7 +338,7 @@ void RcmController::solveRcmPriority(const Vector7d& u, UnknownVector& x) {
   }
   RowBasis E;
   rowSpaceBasis(J_rcm_, E);
-  Eigen::Matrix<double, 4, Eigen::Dynamic, Eigen::ColMajor, 4, kMaxUnknowns> J_task_projected = J_cp_.topRows<4>();
+  ProjectedTaskJacobian J_task_projected = J_cp_.topRows<4>();
   for (int r = 0; r < 4; ++r) {
     auto row = J_task_projected.row(r).transpose();
     removeSpan(E, row);  // J_t' N: N is symmetric

@@ -65,6 +65,18 @@ TEST(Evaluate, TwoTrialsOfTheShortestScenarioWriteEveryOutput) {
     EXPECT_GT(fs::file_size(dir / png), 1000u) << png;
   }
   EXPECT_TRUE(fs::exists(dir / "trials" / "any-to-any_3" / "any-to-any" / "metrics.json"));
+
+  // --resume with nothing left to run keeps every trial as it was; another world is refused, nothing lost.
+  const std::string again = "evaluate --trials 2 --jobs 2 --scenarios any-to-any --seed0 3 --resume --out '" + dir.string() + "'";
+  const CliRun resumed = pivot(again + " --conditions ideal");
+  EXPECT_EQ(resumed.exit_code, r.exit_code) << resumed.output;
+  EXPECT_NE(resumed.output.find("resuming: 2 of 2 trials already done"), std::string::npos) << resumed.output;
+  EXPECT_EQ(read(dir / "trials.csv"), csv);
+  EXPECT_EQ(nlohmann::json::parse(read(dir / "summary.json"))["resumed_trials"], 2);
+  const CliRun other = pivot(again + " --conditions realistic");
+  EXPECT_EQ(other.exit_code, 1);
+  EXPECT_NE(other.output.find("was run with conditions ideal, this run has realistic"), std::string::npos) << other.output;
+  EXPECT_EQ(read(dir / "trials.csv"), csv);
   fs::remove_all(dir);
 }
 
@@ -81,6 +93,18 @@ TEST(Evaluate, AHungTrialIsAFailedTrialWithItsReason) {
   EXPECT_NE(s["failures"][0]["command"].get<std::string>().find("pivot scenario reposition-tilt --seed 1 --conditions realistic"),
             std::string::npos);
   EXPECT_NE(read(dir / "report.md").find("reposition-tilt, seed 1: timed out"), std::string::npos);
+
+  // --resume with one more seed runs only that one (it hangs too) and keeps the first.
+  const CliRun more =
+      pivot("evaluate --trials 2 --scenarios reposition-tilt --trial-timeout 1 --resume --out '" + dir.string() + "'");
+  EXPECT_EQ(more.exit_code, 2) << more.output;
+  EXPECT_NE(more.output.find("resuming: 1 of 2 trials already done"), std::string::npos) << more.output;
+  EXPECT_NE(more.output.find("[2/2] reposition-tilt seed 2"), std::string::npos) << more.output;
+  EXPECT_EQ(more.output.find("[1/2]"), std::string::npos) << more.output;  // seed 1 did not run again
+  const nlohmann::json resumed = nlohmann::json::parse(read(dir / "summary.json"));
+  EXPECT_EQ(resumed["resumed_trials"], 1);
+  EXPECT_EQ(resumed["scenarios"]["reposition-tilt"]["trials"], 2);
+  EXPECT_EQ(resumed["scenarios"]["reposition-tilt"]["failures"].size(), 2u);
   fs::remove_all(dir);
 }
 

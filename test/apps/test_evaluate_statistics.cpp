@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <random>
 #include <stdexcept>
@@ -116,6 +117,64 @@ TEST(EvaluationOutputs, SummaryAndCsvCarryEveryTrial) {
   const std::string report = reportMarkdown(trials, setup);
   EXPECT_NE(report.find("| any-to-any | 3 / 4 |"), std::string::npos) << report;
   EXPECT_NE(report.find("pivot scenario any-to-any --seed 3"), std::string::npos);
+}
+
+// --resume reads trials.csv back: every field survives the round trip (quotes, commas, a metric missing in one
+// trial, NaN), and text that is not such a file is refused with its line.
+TEST(EvaluationOutputs, TrialsCsvReadsBackWhatItWrote) {
+  std::vector<Trial> trials;
+  for (int k = 0; k < 3; ++k) {
+    Trial t;
+    t.scenario = k == 1 ? "tool-motion" : "any-to-any";
+    t.seed = 40 + static_cast<std::uint64_t>(k);
+    t.success = k != 1;
+    t.exit_code = k == 1 ? 2 : 0;
+    t.wall_time_s = 31.25 + k;
+    t.reason = t.success ? "" : "servo ended aborted: view lost, \"quoted\"";
+    t.metrics["tip_deviation_mm"] = 0.123456789 * (k + 1);
+    if (k != 2) t.metrics["rcm_deviation_true_mm.max"] = 0.5 + k;
+    if (k == 0) t.metrics["final_mpd_px.mean"] = std::nan("");
+    trials.push_back(t);
+  }
+  const std::string csv = trialsCsv(trials);
+  const std::vector<Trial> back = parseTrialsCsv(csv);
+  ASSERT_EQ(back.size(), trials.size());
+  for (std::size_t k = 0; k < trials.size(); ++k) {
+    EXPECT_EQ(back[k].scenario, trials[k].scenario);
+    EXPECT_EQ(back[k].seed, trials[k].seed);
+    EXPECT_EQ(back[k].success, trials[k].success);
+    EXPECT_EQ(back[k].exit_code, trials[k].exit_code);
+    EXPECT_DOUBLE_EQ(back[k].wall_time_s, trials[k].wall_time_s);
+    EXPECT_EQ(back[k].reason, trials[k].reason);
+    ASSERT_EQ(back[k].metrics.size(), trials[k].metrics.size()) << k;
+    for (const auto& [key, v] : trials[k].metrics) {
+      ASSERT_TRUE(back[k].metrics.count(key)) << key;
+      if (std::isnan(v)) {
+        EXPECT_TRUE(std::isnan(back[k].metrics.at(key)));
+      } else {
+        EXPECT_NEAR(back[k].metrics.at(key), v, 1e-8 * std::abs(v)) << key;
+      }
+    }
+  }
+  EXPECT_EQ(trialsCsv(back), csv);
+
+  const auto refused = [](const std::string& text, const std::string& message) {
+    try {
+      parseTrialsCsv(text);
+      ADD_FAILURE() << "accepted: " << text;
+    } catch (const std::runtime_error& e) {
+      EXPECT_NE(std::string(e.what()).find(message), std::string::npos) << e.what();
+    }
+  };
+  refused("", "empty");
+  refused("a,b,c\n", "line 1: not a pivot evaluate trials.csv");
+  const std::string header = "scenario,seed,success,exit_code,wall_time_s,reason,tip_deviation_mm\n";
+  refused(header + "any-to-any,1,1,0,3.5,\n", "line 2: 6 fields, the header has 7");
+  refused(header + "any-to-any,x,1,0,3.5,,0.2\n", "line 2: seed 'x' is not a number");
+  refused(header + "any-to-any,-1,1,0,3.5,,0.2\n", "line 2: seed '-1' is not a non-negative integer");
+  refused(header + "any-to-any,1,2,0,3.5,,0.2\n", "line 2: success must be 0 or 1");
+  refused(header + "any-to-any,1,1,0,3.5,,0.2mm\n", "line 2: tip_deviation_mm '0.2mm' is not a number");
+  refused(header + "any-to-any,1,0,1,3.5,\"open,0.2\n", "line 2: unterminated quote");
 }
 
 }  // namespace

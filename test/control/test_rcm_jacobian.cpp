@@ -2,6 +2,7 @@
 // 7-joint LBR and the 6-joint UR5e, and the damped least squares (SVD and Cholesky forms) against closed forms.
 #include <pivot/control/damped_least_squares.hpp>
 #include <pivot/control/rcm_jacobian.hpp>
+#include <pivot/control/svd.hpp>
 #include <pivot/robot/endoscope.hpp>
 #include <pivot/robot/kinematics.hpp>
 
@@ -11,7 +12,6 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/Geometry>
-#include <Eigen/QR>
 
 namespace pivot::control {
 namespace {
@@ -140,7 +140,8 @@ TEST_P(RcmJacobianTest, LambdaFeedbackProjectsTheTrocarOntoTheShaft) {
 INSTANTIATE_TEST_SUITE_P(Arms, RcmJacobianTest, ::testing::Values("lbr", "ur5e"));
 
 // The SVDs in this file are of the controller's own matrix types (CompositeJacobian, RcmJacobian and the
-// 4-row block): each JacobiSVD instantiation costs tens of seconds of compile time.
+// 4-row block), compiled once in src/control/svd.cpp (pivot/control/svd.hpp): each JacobiSVD instantiation
+// costs tens of seconds of compile time.
 TEST(DampedLeastSquares, MatchesTheClosedFormsAndThePseudoInverse) {
   std::mt19937_64 rng(5);  // fixed seed
   std::normal_distribution<double> normal;
@@ -156,10 +157,11 @@ TEST(DampedLeastSquares, MatchesTheClosedFormsAndThePseudoInverse) {
     dampedLeastSquaresSolve(svd, mu, b, x);
     const Vector7d y = (J * J.transpose() + mu * mu * Eigen::Matrix<double, 7, 7>::Identity()).ldlt().solve(b);
     EXPECT_LT((x - J.transpose() * y).norm(), 1e-10);
-    // μ = 0: the Moore–Penrose pseudo-inverse (minimum-norm exact solution of a full-row-rank system).
+    // μ = 0: the Moore–Penrose pseudo-inverse, for a full-row-rank J the minimum-norm exact solution
+    // Jᵀ (J Jᵀ)⁻¹ b (a closed form, not through the SVD).
     dampedLeastSquaresSolve(svd, 0.0, b, x);
-    const Eigen::CompleteOrthogonalDecomposition<Eigen::MatrixXd> cod{Eigen::MatrixXd(J)};
-    EXPECT_LT((Eigen::VectorXd(x) - cod.solve(Eigen::VectorXd(b))).norm(), 1e-10);
+    const Vector7d y0 = (J * J.transpose()).eval().ldlt().solve(b);
+    EXPECT_LT((x - J.transpose() * y0).norm(), 1e-10);
     EXPECT_LT((J * x - b).norm(), 1e-10);
   }
 }

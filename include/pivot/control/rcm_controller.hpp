@@ -38,11 +38,11 @@
 
 #include <pivot/control/homography_task.hpp>
 #include <pivot/control/rcm_jacobian.hpp>
+#include <pivot/control/svd.hpp>
 #include <pivot/robot/endoscope.hpp>
 #include <pivot/robot/kinematics.hpp>
 
 #include <Eigen/Cholesky>
-#include <Eigen/SVD>
 
 #include <optional>
 #include <string>
@@ -233,7 +233,7 @@ class RcmController {
   // μ = 0 only: the SVD form (the pseudo-inverse skips exactly-zero singular values, a Cholesky cannot).
   Eigen::JacobiSVD<CompositeJacobian> svd_cp_;
   Eigen::JacobiSVD<RcmJacobian> svd_rcm_;
-  Eigen::JacobiSVD<Eigen::Matrix<double, 4, Eigen::Dynamic, Eigen::ColMajor, 4, kMaxUnknowns>> svd_task_;
+  Eigen::JacobiSVD<ProjectedTaskJacobian> svd_task_;
 };
 
 }  // namespace pivot::control
