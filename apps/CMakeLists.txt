@@ -2,8 +2,13 @@
 # its layer's target exists (cmd_gui_* also needs PIVOT_BUILD_GUI).
 add_executable(pivot main.cpp)
 target_link_libraries(pivot PRIVATE pivot_options CLI11::CLI11 nlohmann_json::nlohmann_json spdlog::spdlog Threads::Threads)
-# Every subcommand parses CLI11 and nlohmann/json (about half of each file's compile time): parsed once.
+# Every subcommand parses CLI11 and nlohmann/json: parsed once.
 target_precompile_headers(pivot PRIVATE <CLI/CLI.hpp> <nlohmann/json.hpp> <iostream> <string> <vector>)
+# Under the sanitizers (Debug -O1) the subcommands are glue over the libraries, which keep -O1: -O0 compiles
+# them in about 70 % of the time, and their command-line tests run no heavy loop of their own.
+if(PIVOT_SANITIZE)
+  target_compile_options(pivot PRIVATE -O0)
+endif()
 foreach(layer robot control vision servo sim dds gui)
   set(layer_target pivot::${layer})
   if(layer STREQUAL "gui")
