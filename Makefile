@@ -19,7 +19,7 @@ test: build
 
 # pivot as a library: install to a temporary prefix, build examples/ out of tree against it with
 # find_package(pivot), run the first one on the installed models.
-INSTALL_CHECK = $(CURDIR)/$(BUILD)/install-check
+INSTALL_CHECK = $(abspath $(BUILD))/install-check
 examples-installed: build
 	rm -rf $(INSTALL_CHECK)
 	cmake --install $(BUILD) --prefix $(INSTALL_CHECK)/prefix > /dev/null
