@@ -17,16 +17,18 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
-#include <algorithm>
 #include <chrono>
 #include <csignal>
 #include <cstdio>
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <map>
 #include <memory>
+#include <set>
 #include <sstream>
 #include <thread>
+#include <utility>
 
 extern char** environ;
 
@@ -157,6 +159,9 @@ void finish(Job& job, int status, bool timed_out, double wall_s, double timeout_
   }
 }
 
+using TrialKey = std::pair<std::string, std::uint64_t>;  // (scenario, seed): one trial
+TrialKey keyOf(const evaluation::Trial& t) { return {t.scenario, t.seed}; }
+
 // --resume: the trials of an earlier run into the same folder (its trials.csv) that this run would repeat, when
 // that run had the same conditions, trocar following and overrides; a trial cut short is not in trials.csv and
 // runs again. Each one's folder under trials/ is kept. Nothing to resume from is not an error.
@@ -170,32 +175,30 @@ std::vector<evaluation::Trial> resumedTrials(const EvaluateOptions& o, const fs:
   } catch (const std::exception& e) {
     throw std::runtime_error("--resume: " + summary.string() + " is not JSON: " + e.what());
   }
-  const auto differs = [&](const std::string& what, const std::string& before, const std::string& now) {
+  const auto requireSame = [&](const std::string& what, const std::string& before, const std::string& now) {
     if (before != now) {
       throw std::runtime_error("--resume: " + out.string() + " was run with " + what + " " + before + ", this run has " + now +
                                ": use another --out");
     }
   };
-  differs("conditions", s.value("conditions", std::string("?")), o.conditions);
-  differs("trocar following", s.value("trocar_following", false) ? "on" : "off", o.trocar_following ? "on" : "off");
-  differs("overrides", s.value("overrides", nlohmann::json::array()).dump(), nlohmann::json(o.overrides).dump());
+  requireSame("conditions", s.value("conditions", std::string("?")), o.conditions);
+  requireSame("trocar following", s.value("trocar_following", false) ? "on" : "off", o.trocar_following ? "on" : "off");
+  requireSame("overrides", s.value("overrides", nlohmann::json::array()).dump(), nlohmann::json(o.overrides).dump());
   std::vector<evaluation::Trial> earlier;
   try {
     earlier = evaluation::parseTrialsCsv(readFile(csv));
   } catch (const std::exception& e) {
     throw std::runtime_error("--resume: " + std::string(e.what()));
   }
-  std::vector<evaluation::Trial> kept;  // in the file's order (the order they finished in)
+  std::map<TrialKey, const Job*> wanted;
+  for (const Job& j : jobs) wanted[keyOf(j.trial)] = &j;
+  std::vector<evaluation::Trial> kept;  // in the file's order (the order they finished in), each trial once
   for (evaluation::Trial& t : earlier) {
-    const auto job = std::find_if(jobs.begin(), jobs.end(), [&](const Job& j) {
-      return j.trial.scenario == t.scenario && j.trial.seed == t.seed;
-    });
-    const bool repeated = std::any_of(kept.begin(), kept.end(), [&](const evaluation::Trial& k) {
-      return k.scenario == t.scenario && k.seed == t.seed;
-    });
-    if (job == jobs.end() || repeated) continue;
-    t.command = job->trial.command;
+    const auto job = wanted.find(keyOf(t));
+    if (job == wanted.end()) continue;
+    t.command = job->second->trial.command;
     kept.push_back(t);
+    wanted.erase(job);
   }
   return kept;
 }
@@ -267,11 +270,9 @@ int runEvaluate(const EvaluateOptions& o) {
   if (o.resume) {
     done = resumedTrials(o, out, jobs);
     setup.resumed_trials = static_cast<int>(done.size());
-    std::erase_if(jobs, [&](const Job& j) {
-      return std::any_of(done.begin(), done.end(), [&](const evaluation::Trial& t) {
-        return t.scenario == j.trial.scenario && t.seed == j.trial.seed;
-      });
-    });
+    std::set<TrialKey> finished;
+    for (const evaluation::Trial& t : done) finished.insert(keyOf(t));
+    std::erase_if(jobs, [&](const Job& j) { return finished.count(keyOf(j.trial)) > 0; });
   }
   const std::size_t total = done.size() + jobs.size();
 

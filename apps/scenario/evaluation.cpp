@@ -5,6 +5,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
+#include <charconv>
 #include <cmath>
 #include <filesystem>
 #include <fstream>
@@ -308,15 +309,12 @@ std::vector<std::string> csvFields(const std::string& line, std::size_t line_num
   return fields;
 }
 
+/// The whole field as a number (NaN and inf included: trialsCsv writes a NaN metric as "nan").
 double csvNumber(const std::string& field, std::size_t line_number, const std::string& column) {
-  std::size_t used = 0;
   double v = 0.0;
-  try {
-    v = std::stod(field, &used);
-  } catch (const std::exception&) {
-    used = 0;
-  }
-  if (field.empty() || used != field.size()) {
+  const char* end = field.data() + field.size();
+  const auto [stop, error] = std::from_chars(field.data(), end, v);
+  if (field.empty() || error != std::errc() || stop != end) {
     throw std::runtime_error("trials.csv line " + std::to_string(line_number) + ": " + column + " '" + field +
                              "' is not a number");
   }
