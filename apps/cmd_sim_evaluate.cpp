@@ -17,6 +17,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <array>
 #include <chrono>
 #include <csignal>
 #include <cstdio>
@@ -25,6 +26,7 @@
 #include <fstream>
 #include <map>
 #include <memory>
+#include <optional>
 #include <set>
 #include <sstream>
 #include <thread>
@@ -50,12 +52,7 @@ struct EvaluateOptions {
   bool resume = false;
 };
 
-std::string quoted(const std::string& s) {
-  if (!s.empty() && s.find_first_of(" \t'\"\\$;&|<>()*?") == std::string::npos) return s;
-  std::string q = "'";
-  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
-  return q + "'";
-}
+std::string quoted(const std::string& s) { return evaluation::shellQuoted(s); }
 
 std::string readFile(const fs::path& p) {
   std::ifstream in(p);
@@ -159,6 +156,37 @@ void finish(Job& job, int status, bool timed_out, double wall_s, double timeout_
   }
 }
 
+// The world a run's trials ran in, from its summary.json: what must agree for trials to be pooled or resumed.
+struct World {
+  std::string conditions;
+  bool trocar_following = false;
+  std::string overrides;  // JSON array text
+  /// The first setting in which this and @p other differ: {what, this one's, the other's}; none when the same.
+  std::optional<std::array<std::string, 3>> difference(const World& other) const {
+    const auto onOff = [](bool b) { return std::string(b ? "on" : "off"); };
+    if (conditions != other.conditions) return std::array<std::string, 3>{"conditions", conditions, other.conditions};
+    if (trocar_following != other.trocar_following) {
+      return std::array<std::string, 3>{"trocar following", onOff(trocar_following), onOff(other.trocar_following)};
+    }
+    if (overrides != other.overrides) return std::array<std::string, 3>{"overrides", overrides, other.overrides};
+    return std::nullopt;
+  }
+};
+
+World worldOf(const fs::path& summary, const std::string& context) {
+  nlohmann::json s;
+  try {
+    s = nlohmann::json::parse(readFile(summary));
+  } catch (const std::exception& e) {
+    throw std::runtime_error(context + ": " + summary.string() + " is not JSON: " + e.what());
+  }
+  if (!s.is_object() || !s.contains("conditions")) {
+    throw std::runtime_error(context + ": " + summary.string() + " is not a pivot evaluate summary (no \"conditions\")");
+  }
+  return {s.value("conditions", std::string("?")), s.value("trocar_following", false),
+          s.value("overrides", nlohmann::json::array()).dump()};
+}
+
 using TrialKey = std::pair<std::string, std::uint64_t>;  // (scenario, seed): one trial
 TrialKey keyOf(const evaluation::Trial& t) { return {t.scenario, t.seed}; }
 
@@ -169,21 +197,12 @@ std::vector<evaluation::Trial> resumedTrials(const EvaluateOptions& o, const fs:
   const fs::path csv = out / "trials.csv", summary = out / "summary.json";
   if (!fs::exists(csv)) return {};
   if (!fs::exists(summary)) throw std::runtime_error("--resume: " + csv.string() + " has no summary.json beside it");
-  nlohmann::json s;
-  try {
-    s = nlohmann::json::parse(readFile(summary));
-  } catch (const std::exception& e) {
-    throw std::runtime_error("--resume: " + summary.string() + " is not JSON: " + e.what());
+  const World earlier_world = worldOf(summary, "--resume");
+  const World now{o.conditions, o.trocar_following, nlohmann::json(o.overrides).dump()};
+  if (const auto d = earlier_world.difference(now)) {
+    throw std::runtime_error("--resume: " + out.string() + " was run with " + (*d)[0] + " " + (*d)[1] + ", this run has " +
+                             (*d)[2] + ": use another --out");
   }
-  const auto requireSame = [&](const std::string& what, const std::string& before, const std::string& now) {
-    if (before != now) {
-      throw std::runtime_error("--resume: " + out.string() + " was run with " + what + " " + before + ", this run has " + now +
-                               ": use another --out");
-    }
-  };
-  requireSame("conditions", s.value("conditions", std::string("?")), o.conditions);
-  requireSame("trocar following", s.value("trocar_following", false) ? "on" : "off", o.trocar_following ? "on" : "off");
-  requireSame("overrides", s.value("overrides", nlohmann::json::array()).dump(), nlohmann::json(o.overrides).dump());
   std::vector<evaluation::Trial> earlier;
   try {
     earlier = evaluation::parseTrialsCsv(readFile(csv));
@@ -261,7 +280,7 @@ int runEvaluate(const EvaluateOptions& o) {
         j.argv.emplace_back("--set");
         j.argv.push_back(a);
       }
-      j.trial.command = "pivot scenario " + name + " --seed " + std::to_string(seed) + common + " --out results/";
+      j.trial.command = evaluation::reproduceCommand(name, seed, o.conditions, o.trocar_following, o.overrides);
       jobs.push_back(std::move(j));
     }
   }
@@ -356,6 +375,77 @@ int runEvaluate(const EvaluateOptions& o) {
   return ok == static_cast<int>(done.size()) ? 0 : 2;
 }
 
+struct PoolOptions {
+  std::vector<std::string> runs;
+  std::string out;
+};
+
+// `pivot evaluate-pool RUN… --out DIR`: one summary, trials.csv, report and figures over several runs of the same
+// world (seed ranges run apart, on other machines, or resumed), each (scenario, seed) counted once.
+int runPool(const PoolOptions& o) {
+  const fs::path out(o.out);
+  for (const char* f : {"summary.json", "trials.csv", "report.md"}) {
+    if (fs::exists(out / f)) {
+      throw std::runtime_error("--out " + o.out + " already holds " + f + ": pool into a new folder (nothing was overwritten)");
+    }
+  }
+  std::vector<std::vector<evaluation::Trial>> runs;
+  std::optional<World> world;
+  std::string first;
+  std::set<std::string> names;
+  for (const std::string& run : o.runs) {
+    const fs::path dir(run), summary = dir / "summary.json", csv = dir / "trials.csv";
+    if (!fs::is_directory(dir)) throw std::runtime_error(run + ": not a folder");
+    if (!fs::exists(summary) || !fs::exists(csv)) {
+      throw std::runtime_error(run + ": not a pivot evaluate folder (needs summary.json and trials.csv)");
+    }
+    const World w = worldOf(summary, run);
+    if (!world) {
+      world = w;
+      first = run;
+    } else if (const auto d = w.difference(*world)) {
+      throw std::runtime_error(run + " was run with " + (*d)[0] + " " + (*d)[1] + ", " + first + " with " + (*d)[2] +
+                               ": runs of different worlds are not pooled");
+    }
+    std::vector<evaluation::Trial> trials;
+    try {
+      trials = evaluation::parseTrialsCsv(readFile(csv));
+    } catch (const std::exception& e) {
+      throw std::runtime_error(csv.string() + ": " + e.what());
+    }
+    for (evaluation::Trial& t : trials) names.insert(t.scenario);
+    runs.push_back(std::move(trials));
+  }
+  evaluation::EvaluationSetup setup;
+  setup.conditions = world->conditions;
+  setup.trocar_following = world->trocar_following;
+  setup.overrides = nlohmann::json::parse(world->overrides).get<std::vector<std::string>>();
+  setup.pooled_from = o.runs;
+  std::vector<evaluation::Trial> pooled = evaluation::poolTrials(runs, setup.duplicates_dropped);
+  for (evaluation::Trial& t : pooled) {
+    t.command = evaluation::reproduceCommand(t.scenario, t.seed, setup.conditions, setup.trocar_following, setup.overrides);
+  }
+  for (scenario::Kind k : scenario::allKinds()) {  // the scenarios' own order, then any other names
+    if (names.erase(std::string(scenario::name(k)))) setup.scenarios.emplace_back(scenario::name(k));
+  }
+  setup.scenarios.insert(setup.scenarios.end(), names.begin(), names.end());
+  std::map<std::string, int> per_scenario;
+  for (const evaluation::Trial& t : pooled) setup.trials_per_scenario = std::max(setup.trials_per_scenario, ++per_scenario[t.scenario]);
+  setup.seed0 = 0;
+  setup.jobs = 0;
+  setup.command_line = "pivot evaluate-pool";
+  for (const std::string& r : o.runs) setup.command_line += " " + quoted(r);
+  setup.command_line += " --out " + quoted(o.out);
+  fs::create_directories(out);
+  evaluation::writeOutputs(pooled, setup, out.string());
+  int ok = 0;
+  for (const evaluation::Trial& t : pooled) ok += t.success ? 1 : 0;
+  std::fprintf(stderr, "pivot evaluate-pool: %zu runs, %zu trials (%d repeated ones left out), %d succeeded -> %s/summary.json, trials.csv, report.md\n",
+               o.runs.size(), pooled.size(), setup.duplicates_dropped, ok, o.out.c_str());
+  std::printf("%s", evaluation::reportMarkdown(pooled, setup).c_str());
+  return 0;
+}
+
 const Command evaluate_command{
     "evaluate", "Monte-Carlo evaluation: N seeded trials per scenario in worker processes, success rates and metric percentiles",
     [](CLI::App& app) -> RunFunction {
@@ -380,6 +470,20 @@ const Command evaluate_command{
           "Each trial is reproducible with the command listed in report.md (pivot scenario NAME --seed S --conditions C).\n"
           "Exit status: 0 when every trial succeeded, 2 when one failed, 1 on an error.");
       return [o] { return runEvaluate(*o); };
+    }};
+
+const Command pool_command{
+    "evaluate-pool", "Pool several pivot evaluate runs of the same world into one summary, trials.csv and report",
+    [](CLI::App& app) -> RunFunction {
+      auto o = std::make_shared<PoolOptions>();
+      app.add_option("runs", o->runs, "pivot evaluate output folders (summary.json + trials.csv), in order of precedence")
+          ->required()
+          ->expected(1, -1);
+      app.add_option("--out", o->out, "new folder for the pooled summary.json, trials.csv, report.md, hist_*.png")->required();
+      app.footer(
+          "Runs must share conditions, trocar following and --set overrides. A (scenario, seed) in several runs counts once,\n"
+          "from the first run listed. Percentiles and Wilson intervals as pivot evaluate computes them. Exit status 0, 1 on an error.");
+      return [o] { return runPool(*o); };
     }};
 
 }  // namespace

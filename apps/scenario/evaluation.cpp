@@ -254,6 +254,8 @@ std::string summaryJson(const std::vector<Trial>& trials, const EvaluationSetup&
                       {"command", setup.command_line},
                       {"wall_time_s", setup.wall_time_s},
                       {"resumed_trials", setup.resumed_trials},
+                      {"pooled_from", setup.pooled_from},
+                      {"duplicates_dropped", setup.duplicates_dropped},
                       {"trials_per_minute",
                        minutes > 0 ? number(static_cast<double>(trials.size() - static_cast<std::size_t>(setup.resumed_trials)) / minutes)
                                    : nullptr},
@@ -377,10 +379,23 @@ std::string reportMarkdown(const std::vector<Trial>& trials, const EvaluationSet
   std::ostringstream s;
   s << "# pivot evaluate: " << setup.trials_per_scenario << " trials per scenario, conditions `" << setup.conditions
     << "`, trocar following " << (setup.trocar_following ? "on" : "off") << "\n\n";
-  s << "Seeds " << setup.seed0 << " … " << setup.seed0 + static_cast<std::uint64_t>(std::max(0, setup.trials_per_scenario - 1))
-    << ", " << setup.jobs << " jobs, " << fmt(setup.wall_time_s / 60.0, 1) << " min";
-  if (setup.wall_time_s > 0) s << " (" << fmt(static_cast<double>(trials.size()) / (setup.wall_time_s / 60.0), 2) << " trials/min)";
-  s << ". Command: `" << setup.command_line << "`\n\n";
+  if (!setup.pooled_from.empty()) {
+    std::uint64_t lo = trials.empty() ? 0 : trials.front().seed, hi = lo;
+    for (const Trial& t : trials) {
+      lo = std::min(lo, t.seed);
+      hi = std::max(hi, t.seed);
+    }
+    s << "Pooled from " << setup.pooled_from.size() << " runs (";
+    for (std::size_t k = 0; k < setup.pooled_from.size(); ++k) s << (k ? ", " : "") << '`' << setup.pooled_from[k] << '`';
+    s << "), seeds " << lo << " … " << hi << ", each (scenario, seed) once";
+    if (setup.duplicates_dropped > 0) s << " (" << setup.duplicates_dropped << " repeated trials left out)";
+    s << ". Command: `" << setup.command_line << "`\n\n";
+  } else {
+    s << "Seeds " << setup.seed0 << " … " << setup.seed0 + static_cast<std::uint64_t>(std::max(0, setup.trials_per_scenario - 1))
+      << ", " << setup.jobs << " jobs, " << fmt(setup.wall_time_s / 60.0, 1) << " min";
+    if (setup.wall_time_s > 0) s << " (" << fmt(static_cast<double>(trials.size()) / (setup.wall_time_s / 60.0), 2) << " trials/min)";
+    s << ". Command: `" << setup.command_line << "`\n\n";
+  }
   s << "Percentiles (p50 / p95 / max) over the trials that wrote metrics (failed ones included); the success "
        "interval is Wilson's 95 % score interval.\n\n";
   s << "| scenario | success | 95 % CI |";
@@ -417,6 +432,37 @@ std::string reportMarkdown(const std::vector<Trial>& trials, const EvaluationSet
   s << "\n## Distributions\n\n";
   for (const ReportedMetric& m : reportedMetrics()) s << "![" << m.title << "](" << histogramFile(m.key) << ")\n\n";
   return s.str();
+}
+
+std::string shellQuoted(const std::string& s) {
+  if (!s.empty() && s.find_first_of(" \t'\"\\$;&|<>()*?") == std::string::npos) return s;
+  std::string q = "'";
+  for (char c : s) q += c == '\'' ? std::string("'\\''") : std::string(1, c);
+  return q + "'";
+}
+
+std::string reproduceCommand(const std::string& scenario, std::uint64_t seed, const std::string& conditions,
+                             bool trocar_following, const std::vector<std::string>& overrides) {
+  std::string c = "pivot scenario " + scenario + " --seed " + std::to_string(seed) + " --conditions " + shellQuoted(conditions);
+  if (trocar_following) c += " --trocar-following";
+  for (const std::string& a : overrides) c += " --set " + shellQuoted(a);
+  return c + " --out results/";
+}
+
+std::vector<Trial> poolTrials(const std::vector<std::vector<Trial>>& runs, int& duplicates) {
+  duplicates = 0;
+  std::set<std::pair<std::string, std::uint64_t>> seen;
+  std::vector<Trial> pooled;
+  for (const std::vector<Trial>& run : runs) {
+    for (const Trial& t : run) {
+      if (seen.insert({t.scenario, t.seed}).second) {
+        pooled.push_back(t);
+      } else {
+        ++duplicates;
+      }
+    }
+  }
+  return pooled;
 }
 
 void writeOutputs(const std::vector<Trial>& trials, const EvaluationSetup& setup, const std::string& dir) {

@@ -56,7 +56,19 @@ struct EvaluationSetup {
   std::string command_line;    ///< how evaluate was called
   double wall_time_s = 0.0;    ///< this run of the evaluation
   int resumed_trials = 0;      ///< trials taken over from an earlier run of the same folder (--resume)
+  std::vector<std::string> pooled_from;  ///< the run folders `pivot evaluate-pool` merged (empty for a run)
+  int duplicates_dropped = 0;  ///< pooled: trials whose (scenario, seed) an earlier folder already had
 };
+
+/// @p s quoted for a POSIX shell when it needs it (spaces, quotes, metacharacters).
+std::string shellQuoted(const std::string& s);
+/// The command that reproduces one trial: `pivot scenario NAME --seed S --conditions C [--trocar-following]
+/// [--set A]… --out results/`.
+std::string reproduceCommand(const std::string& scenario, std::uint64_t seed, const std::string& conditions,
+                             bool trocar_following, const std::vector<std::string>& overrides);
+/// Pools the trials of several runs of the same world: each (scenario, seed) once, from the first run that has
+/// it (runs in the order given, each in its own order); @p duplicates counts the ones left out.
+std::vector<Trial> poolTrials(const std::vector<std::vector<Trial>>& runs, int& duplicates);
 
 /// The metrics that get a histogram and a column in report.md's table: key, title, unit.
 struct ReportedMetric {

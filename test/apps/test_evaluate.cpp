@@ -9,6 +9,7 @@
 #include <sys/wait.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <array>
 #include <cstdio>
 #include <filesystem>
@@ -105,6 +106,59 @@ TEST(Evaluate, AHungTrialIsAFailedTrialWithItsReason) {
   EXPECT_EQ(resumed["resumed_trials"], 1);
   EXPECT_EQ(resumed["scenarios"]["reposition-tilt"]["trials"], 2);
   EXPECT_EQ(resumed["scenarios"]["reposition-tilt"]["failures"].size(), 2u);
+  fs::remove_all(dir);
+}
+
+// Writes a run folder as pivot evaluate leaves it (summary.json's world, trials.csv) without running trials.
+void fakeRun(const fs::path& dir, const std::string& conditions, const std::string& csv_rows) {
+  fs::create_directories(dir);
+  std::ofstream(dir / "summary.json") << nlohmann::json{{"conditions", conditions}, {"trocar_following", true},
+                                                        {"overrides", nlohmann::json::array()}}
+                                             .dump();
+  std::ofstream(dir / "trials.csv") << "scenario,seed,success,exit_code,wall_time_s,reason,final_mpd_px\n" << csv_rows;
+}
+
+TEST(Evaluate, PoolCountsEachScenarioSeedOnceAndRefusesMixedWorlds) {
+  const fs::path dir = tempDir("pool");
+  const fs::path a = dir / "a", b = dir / "b", h = dir / "harsh", out = dir / "pooled";
+  fakeRun(a, "realistic", "any-to-any,1,1,0,30,,1.2\nany-to-any,2,1,0,31,,1.4\n");
+  fakeRun(b, "realistic", "any-to-any,2,0,2,40,no convergence,2.5\nany-to-any,3,1,0,29,,1.0\ntool-motion,3,1,0,20,,1.1\n");
+  fakeRun(h, "harsh", "any-to-any,4,1,0,30,,1.3\n");
+  CliRun r = pivot("evaluate-pool '" + a.string() + "' '" + b.string() + "' --out '" + out.string() + "'");
+  ASSERT_EQ(r.exit_code, 0) << r.output;
+  EXPECT_NE(r.output.find("1 repeated"), std::string::npos) << r.output;
+  const nlohmann::json s = nlohmann::json::parse(read(out / "summary.json"));
+  EXPECT_EQ(s["conditions"], "realistic");
+  EXPECT_EQ(s["trocar_following"], true);
+  EXPECT_EQ(s["duplicates_dropped"], 1);
+  EXPECT_EQ(s["pooled_from"].size(), 2u);
+  EXPECT_EQ(s["scenarios"]["any-to-any"]["trials"], 3);  // seeds 1, 2 (from the first run), 3
+  EXPECT_EQ(s["scenarios"]["any-to-any"]["successes"], 3);
+  EXPECT_EQ(s["scenarios"]["tool-motion"]["trials"], 1);
+  EXPECT_DOUBLE_EQ(s["scenarios"]["any-to-any"]["metrics"]["final_mpd_px"]["max"].get<double>(), 1.4);
+  const std::string report = read(out / "report.md");
+  EXPECT_NE(report.find("Pooled from 2 runs"), std::string::npos) << report;
+  EXPECT_NE(report.find("seeds 1 … 3"), std::string::npos) << report;
+  const std::string csv = read(out / "trials.csv");
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), 5);  // header + 4 trials
+
+  // Another world, an existing output, a folder that is not a run: clear errors, nothing written or changed.
+  r = pivot("evaluate-pool '" + a.string() + "' '" + h.string() + "' --out '" + (dir / "mixed").string() + "'");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.output.find("was run with conditions harsh, " + a.string() + " with realistic"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(dir / "mixed"));
+  r = pivot("evaluate-pool '" + a.string() + "' --out '" + out.string() + "'");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.output.find("already holds"), std::string::npos) << r.output;
+  EXPECT_EQ(read(out / "trials.csv"), csv);
+  r = pivot("evaluate-pool '" + (dir / "none").string() + "' --out '" + (dir / "x").string() + "'");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.output.find("not a folder"), std::string::npos) << r.output;
+  std::ofstream(b / "trials.csv") << "scenario,seed\n";
+  r = pivot("evaluate-pool '" + b.string() + "' --out '" + (dir / "y").string() + "'");
+  EXPECT_EQ(r.exit_code, 1);
+  EXPECT_NE(r.output.find("trials.csv"), std::string::npos) << r.output;
+  EXPECT_FALSE(fs::exists(dir / "y" / "summary.json"));
   fs::remove_all(dir);
 }
 

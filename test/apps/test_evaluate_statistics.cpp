@@ -178,4 +178,42 @@ TEST(EvaluationOutputs, TrialsCsvReadsBackWhatItWrote) {
 }
 
 }  // namespace
+TEST(EvaluationOutputs, PoolingKeepsTheFirstRunsTrialOfEachScenarioSeed) {
+  auto trial = [](const std::string& scenario, std::uint64_t seed, bool success) {
+    Trial t;
+    t.scenario = scenario;
+    t.seed = seed;
+    t.success = success;
+    return t;
+  };
+  const std::vector<std::vector<Trial>> runs = {
+      {trial("any-to-any", 1, true), trial("tool-motion", 1, true)},
+      {trial("any-to-any", 1, false), trial("any-to-any", 2, false)},
+      {},
+      {trial("tool-motion", 1, false), trial("tool-motion", 2, true), trial("any-to-any", 2, true)}};
+  int duplicates = -1;
+  const std::vector<Trial> pooled = poolTrials(runs, duplicates);
+  EXPECT_EQ(duplicates, 3);
+  ASSERT_EQ(pooled.size(), 4u);
+  EXPECT_EQ(pooled[0].scenario, "any-to-any");
+  EXPECT_TRUE(pooled[0].success);  // the first run's seed 1, not the second's
+  EXPECT_EQ(pooled[1].scenario, "tool-motion");
+  EXPECT_TRUE(pooled[1].success);
+  EXPECT_EQ(pooled[2].seed, 2u);
+  EXPECT_FALSE(pooled[2].success);  // any-to-any seed 2 from the second run
+  EXPECT_EQ(pooled[3].scenario, "tool-motion");
+  EXPECT_EQ(pooled[3].seed, 2u);
+  EXPECT_TRUE(poolTrials({}, duplicates).empty());
+  EXPECT_EQ(duplicates, 0);
+}
+
+TEST(EvaluationOutputs, ReproducingCommandQuotesWhatTheShellWouldSplit) {
+  EXPECT_EQ(reproduceCommand("any-to-any", 4, "realistic", false, {}),
+            "pivot scenario any-to-any --seed 4 --conditions realistic --out results/");
+  EXPECT_EQ(reproduceCommand("tool-motion", 12, "my world.yaml", true, {"arm.dead_time_s=0.03", "a=it's"}),
+            "pivot scenario tool-motion --seed 12 --conditions 'my world.yaml' --trocar-following --set arm.dead_time_s=0.03 "
+            "--set 'a=it'\\''s' --out results/");
+  EXPECT_EQ(shellQuoted(""), "''");
+}
+
 }  // namespace pivot::evaluation
