@@ -58,6 +58,43 @@ BENCHMARK(BM_EndoscopeRenderPlusOptics)
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 
+/// Where a frame's time goes (Simulation::frameTruth's stage times, wall ms per frame), at the raw render's
+/// scale range(0) / 100 (Options::render_scale: the ideal render's focal length relative to the raw frame's;
+/// lower renders fewer pixels and softens the image) in the realistic world (range(1) = 1) or the ideal one.
+void BM_EndoscopeFrameStages(benchmark::State& state) {
+  pivot::sim::Options o;
+  o.render_scale = 0.01 * static_cast<double>(state.range(0));
+  const bool realistic = state.range(1) != 0;
+  if (!realistic) o.conditions = pivot::sim::loadConditions("ideal");
+  state.SetLabel(realistic ? "realistic" : "ideal");
+  pivot::sim::Simulation sim(o);
+  typicalView(sim);
+  double render = 0, highlights = 0, optics = 0, finish = 0;
+  const double cpu0 = processCpuSeconds();
+  for (auto _ : state) {
+    sim.step(0.001);
+    benchmark::DoNotOptimize(sim.renderEndoscope().data);
+    const pivot::sim::FrameTruth t = sim.frameTruth();
+    render += t.render_s;
+    highlights += t.highlights_s;
+    optics += t.optics_s;
+    finish += t.finish_s;
+  }
+  const double n = static_cast<double>(state.iterations());
+  state.counters["render_ms"] = 1e3 * render / n;
+  state.counters["highlights_ms"] = 1e3 * highlights / n;
+  state.counters["optics_ms"] = 1e3 * optics / n;
+  state.counters["finish_ms"] = 1e3 * finish / n;
+  state.counters["process_cpu_ms"] = 1e3 * (processCpuSeconds() - cpu0) / n;
+}
+BENCHMARK(BM_EndoscopeFrameStages)
+    ->Args({100, 1})
+    ->Args({75, 1})
+    ->Args({60, 1})
+    ->Args({100, 0})
+    ->Unit(benchmark::kMillisecond)
+    ->UseRealTime();
+
 void BM_EndoscopeIdealRenderOnly(benchmark::State& state) {
   pivot::sim::Simulation sim(benchOptions(state));
   typicalView(sim);

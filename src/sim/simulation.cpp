@@ -12,6 +12,7 @@
 #include <opencv2/imgproc.hpp>
 
 #include <algorithm>
+#include <chrono>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -806,10 +807,19 @@ struct Simulation::Impl {
     fx.black_level = ic.black_level;
     fx.haze = ic.haze;
     cv::Mat depth;
+    using Clock = std::chrono::steady_clock;
+    const auto seconds = [](Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); };
+    const Clock::time_point t0 = Clock::now();
     cv::Mat raw = renderRaw(state, View::Endoscope, ic.specular > 0.0 ? &depth : nullptr);
+    const Clock::time_point t1 = Clock::now();
     if (ic.specular > 0.0) fx.highlight_bottom_up = highlights(raw, depth);
+    const Clock::time_point t2 = Clock::now();
     cv::Mat out;
     optics.apply(raw, static_cast<std::uint64_t>(frame_index), out, fx);
+    const Clock::time_point t3 = Clock::now();
+    frame_truth.render_s = seconds(t0, t1);
+    frame_truth.highlights_s = ic.specular > 0.0 ? seconds(t1, t2) : 0.0;
+    frame_truth.optics_s = seconds(t2, t3);
     frame_truth.motion_blur_px = fx.blur_px;
     frame_truth.exposure_gain = fx.gain;
     frame_truth.saturated_fraction = saturatedFraction(out);
@@ -824,6 +834,7 @@ struct Simulation::Impl {
       cv::imencode(".jpg", out, buffer, {cv::IMWRITE_JPEG_QUALITY, ic.jpeg_quality});
       out = cv::imdecode(buffer, cv::IMREAD_COLOR);
     }
+    frame_truth.finish_s = seconds(t3, Clock::now());
     return out;
   }
 

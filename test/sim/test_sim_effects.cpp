@@ -71,6 +71,15 @@ TEST(SimEffects, HighlightsArePresentAndMoveWithTheCamera) {
   placeAt(matte, 0.07);
   matte.renderEndoscope();
   EXPECT_LT(matte.frameTruth().saturated_fraction, 0.0005);
+  // The stage times of each render (bench_sim's BM_EndoscopeFrameStages): the highlights stage runs only
+  // where there are highlights.
+  const FrameTruth shiny = sim.frameTruth(), dull = matte.frameTruth();
+  EXPECT_GT(shiny.render_s, 0.0);
+  EXPECT_GT(shiny.highlights_s, 0.0);
+  EXPECT_GT(shiny.optics_s, 0.0);
+  EXPECT_GT(shiny.finish_s, 0.0);
+  EXPECT_GT(dull.render_s, 0.0);
+  EXPECT_EQ(dull.highlights_s, 0.0);
 }
 
 double sharpness(const cv::Mat& bgr, const cv::Mat& mask) {

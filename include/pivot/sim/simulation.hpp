@@ -155,6 +155,10 @@ struct FrameTruth {
   cv::Point2d motion_blur_px{0, 0};  ///< image motion of the view centre over the exposure
   double exposure_gain = 1.0;        ///< auto-exposure gain applied
   double saturated_fraction = 0.0;   ///< fraction of the field of view at 255 in every channel (highlights)
+  /// Wall time of the frame's stages (s), for profiling (bench_sim's BM_EndoscopeFrameStages): the GL render
+  /// with its read-back (pixels, and depth when highlights are on), the highlights from the depth (0 without), the optics
+  /// (distortion remap, motion blur, vignetting, noise, exposure), and the rest (saturation, auto exposure, JPEG).
+  double render_s = 0.0, highlights_s = 0.0, optics_s = 0.0, finish_s = 0.0;
 };
 
 /// Commanded steps that a real arm would refuse or fault on.
