@@ -52,8 +52,6 @@ struct EvaluateOptions {
   bool resume = false;
 };
 
-std::string quoted(const std::string& s) { return evaluation::shellQuoted(s); }
-
 std::string readFile(const fs::path& p) {
   std::ifstream in(p);
   std::stringstream s;
@@ -253,15 +251,15 @@ int runEvaluate(const EvaluateOptions& o) {
   setup.scenarios = names;
   setup.overrides = o.overrides;
   std::string common;  // the options every trial shares, as typed
-  common += " --conditions " + quoted(o.conditions);
+  common += " --conditions " + evaluation::shellQuoted(o.conditions);
   if (o.trocar_following) common += " --trocar-following";
-  for (const std::string& a : o.overrides) common += " --set " + quoted(a);
+  for (const std::string& a : o.overrides) common += " --set " + evaluation::shellQuoted(a);
   setup.command_line = "pivot evaluate --trials " + std::to_string(o.trials) + " --jobs " + std::to_string(o.jobs) +
                        " --scenarios " + [&] {
                          std::string l;
                          for (const std::string& n : names) l += (l.empty() ? "" : ",") + n;
                          return l;
-                       }() + " --seed0 " + std::to_string(o.seed0) + common + " --out " + quoted(o.out);
+                       }() + " --seed0 " + std::to_string(o.seed0) + common + " --out " + evaluation::shellQuoted(o.out);
 
   // Seed-major order: a cut-short run still covers every scenario evenly.
   std::vector<Job> jobs;
@@ -434,8 +432,8 @@ int runPool(const PoolOptions& o) {
   setup.seed0 = 0;
   setup.jobs = 0;
   setup.command_line = "pivot evaluate-pool";
-  for (const std::string& r : o.runs) setup.command_line += " " + quoted(r);
-  setup.command_line += " --out " + quoted(o.out);
+  for (const std::string& r : o.runs) setup.command_line += " " + evaluation::shellQuoted(r);
+  setup.command_line += " --out " + evaluation::shellQuoted(o.out);
   fs::create_directories(out);
   evaluation::writeOutputs(pooled, setup, out.string());
   int ok = 0;
