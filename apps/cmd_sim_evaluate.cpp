@@ -47,6 +47,7 @@ struct EvaluateOptions {
   std::uint64_t seed0 = 1;
   std::string out;
   bool trocar_following = false;
+  bool breathing_compensation = false;
   std::vector<std::string> overrides;
   double trial_timeout_s = 900.0;
   bool resume = false;
@@ -158,6 +159,7 @@ void finish(Job& job, int status, bool timed_out, double wall_s, double timeout_
 struct World {
   std::string conditions;
   bool trocar_following = false;
+  bool breathing_compensation = false;
   std::string overrides;  // JSON array text
   /// The first setting in which this and @p other differ: {what, this one's, the other's}; none when the same.
   std::optional<std::array<std::string, 3>> difference(const World& other) const {
@@ -165,6 +167,10 @@ struct World {
     if (conditions != other.conditions) return std::array<std::string, 3>{"conditions", conditions, other.conditions};
     if (trocar_following != other.trocar_following) {
       return std::array<std::string, 3>{"trocar following", onOff(trocar_following), onOff(other.trocar_following)};
+    }
+    if (breathing_compensation != other.breathing_compensation) {
+      return std::array<std::string, 3>{"breathing compensation", onOff(breathing_compensation),
+                                        onOff(other.breathing_compensation)};
     }
     if (overrides != other.overrides) return std::array<std::string, 3>{"overrides", overrides, other.overrides};
     return std::nullopt;
@@ -182,7 +188,7 @@ World worldOf(const fs::path& summary, const std::string& context) {
     throw std::runtime_error(context + ": " + summary.string() + " is not a pivot evaluate summary (no \"conditions\")");
   }
   return {s.value("conditions", std::string("?")), s.value("trocar_following", false),
-          s.value("overrides", nlohmann::json::array()).dump()};
+          s.value("breathing_compensation", false), s.value("overrides", nlohmann::json::array()).dump()};
 }
 
 using TrialKey = std::pair<std::string, std::uint64_t>;  // (scenario, seed): one trial
@@ -196,7 +202,7 @@ std::vector<evaluation::Trial> resumedTrials(const EvaluateOptions& o, const fs:
   if (!fs::exists(csv)) return {};
   if (!fs::exists(summary)) throw std::runtime_error("--resume: " + csv.string() + " has no summary.json beside it");
   const World earlier_world = worldOf(summary, "--resume");
-  const World now{o.conditions, o.trocar_following, nlohmann::json(o.overrides).dump()};
+  const World now{o.conditions, o.trocar_following, o.breathing_compensation, nlohmann::json(o.overrides).dump()};
   if (const auto d = earlier_world.difference(now)) {
     throw std::runtime_error("--resume: " + out.string() + " was run with " + (*d)[0] + " " + (*d)[1] + ", this run has " +
                              (*d)[2] + ": use another --out");
@@ -245,6 +251,7 @@ int runEvaluate(const EvaluateOptions& o) {
   evaluation::EvaluationSetup setup;
   setup.conditions = o.conditions;
   setup.trocar_following = o.trocar_following;
+  setup.breathing_compensation = o.breathing_compensation;
   setup.trials_per_scenario = o.trials;
   setup.seed0 = o.seed0;
   setup.jobs = o.jobs;
@@ -253,6 +260,7 @@ int runEvaluate(const EvaluateOptions& o) {
   std::string common;  // the options every trial shares, as typed
   common += " --conditions " + evaluation::shellQuoted(o.conditions);
   if (o.trocar_following) common += " --trocar-following";
+  if (o.breathing_compensation) common += " --breathing-compensation";
   for (const std::string& a : o.overrides) common += " --set " + evaluation::shellQuoted(a);
   setup.command_line = "pivot evaluate --trials " + std::to_string(o.trials) + " --jobs " + std::to_string(o.jobs) +
                        " --scenarios " + [&] {
@@ -274,11 +282,13 @@ int runEvaluate(const EvaluateOptions& o) {
       j.argv = {"pivot", "scenario", name, "--seed", std::to_string(seed), "--conditions", o.conditions, "--out",
                 j.trial_dir.string(), "--quiet", "--no-figures"};
       if (o.trocar_following) j.argv.emplace_back("--trocar-following");
+      if (o.breathing_compensation) j.argv.emplace_back("--breathing-compensation");
       for (const std::string& a : o.overrides) {
         j.argv.emplace_back("--set");
         j.argv.push_back(a);
       }
-      j.trial.command = evaluation::reproduceCommand(name, seed, o.conditions, o.trocar_following, o.overrides);
+      j.trial.command = evaluation::reproduceCommand(name, seed, o.conditions, o.trocar_following,
+                                                     o.breathing_compensation, o.overrides);
       jobs.push_back(std::move(j));
     }
   }
@@ -417,11 +427,13 @@ int runPool(const PoolOptions& o) {
   evaluation::EvaluationSetup setup;
   setup.conditions = world->conditions;
   setup.trocar_following = world->trocar_following;
+  setup.breathing_compensation = world->breathing_compensation;
   setup.overrides = nlohmann::json::parse(world->overrides).get<std::vector<std::string>>();
   setup.pooled_from = o.runs;
   std::vector<evaluation::Trial> pooled = evaluation::poolTrials(runs, setup.duplicates_dropped);
   for (evaluation::Trial& t : pooled) {
-    t.command = evaluation::reproduceCommand(t.scenario, t.seed, setup.conditions, setup.trocar_following, setup.overrides);
+    t.command = evaluation::reproduceCommand(t.scenario, t.seed, setup.conditions, setup.trocar_following,
+                                             setup.breathing_compensation, setup.overrides);
   }
   for (scenario::Kind k : scenario::allKinds()) {  // the scenarios' own order, then any other names
     if (names.erase(std::string(scenario::name(k)))) setup.scenarios.emplace_back(scenario::name(k));
@@ -457,6 +469,8 @@ const Command evaluate_command{
       app.add_option("--seed0", o->seed0, "first seed; trial k runs seed seed0 + k")->capture_default_str();
       app.add_option("--out", o->out, "results folder: summary.json, trials.csv, report.md, hist_*.png, trials/")->required();
       app.add_flag("--trocar-following", o->trocar_following, "run every trial with trocar following (pivot scenario --trocar-following)");
+      app.add_flag("--breathing-compensation", o->breathing_compensation,
+                   "run every trial with respiratory compensation (pivot scenario --breathing-compensation)");
       app.add_option("--set", o->overrides, "override one condition in every trial, e.g. --set patient.port_amplitude_m=0.003 (repeatable)");
       app.add_flag("--resume", o->resume,
                    "keep the trials an earlier run into --out already finished (same conditions, following, overrides) "

@@ -29,6 +29,7 @@ struct ScenarioOptions {
   std::string conditions = "realistic";
   std::vector<std::string> overrides;
   bool trocar_following = false;
+  bool breathing_compensation = false;
   double view_jitter = scenario::Options{}.view_jitter;
   double mpd_final_px = scenario::Options{}.mpd_final_px;
   bool dds = false;      ///< the simulator in a child process (pivot sim-serve), reached only through DDS
@@ -52,6 +53,7 @@ int runScenario(const ScenarioOptions& o) {
   options.conditions = o.conditions;
   options.condition_overrides = o.overrides;
   options.trocar_following = o.trocar_following;
+  options.breathing_compensation = o.breathing_compensation;
   options.view_jitter = o.view_jitter;
   options.mpd_final_px = o.mpd_final_px;
 #if PIVOT_HAVE_DDS
@@ -80,7 +82,8 @@ int runScenario(const ScenarioOptions& o) {
   if (o.name == "all") {
     std::ofstream out(std::filesystem::path(o.out) / "summary.md");
     out << "# pivot scenario all (seed " << o.seed << ", " << o.detector << ", conditions " << o.conditions
-        << (o.trocar_following ? ", trocar following" : "") << ")\n\n" << table;
+        << (o.trocar_following ? ", trocar following" : "") << (o.breathing_compensation ? ", breathing compensation" : "")
+        << ")\n\n" << table;
     if (!out) throw std::runtime_error("cannot write " + o.out + "/summary.md");
   }
   return all_ok ? 0 : 2;
@@ -104,6 +107,9 @@ const Command scenario_command{
       app.add_flag("--trocar-following", o->trocar_following,
                    "the RCM target follows the patient's port from the measured external torques (beyond the paper; "
                    "default off: the paper's fixed RCM)");
+      app.add_flag("--breathing-compensation", o->breathing_compensation,
+                   "remove the breathing's periodic part from the task error using the ventilator's sync signal "
+                   "(beyond the paper, docs/method.md §respiratory-compensation; default off)");
       app.add_option("--mpd-final", o->mpd_final_px,
                      "final convergence: the servo's MPD below this on 5 consecutive frames (px; the paper's 1.5, at most the "
                      "intermediate vertices' 5; docs/method.md §D20)")

@@ -209,6 +209,7 @@ const std::vector<ReportedMetric>& reportedMetrics() {
       {"final_mpd_breath_px.median", "MPD over one breath after convergence, median", "px"},
       {"tip_deviation_mm", "tip deviation", "mm"},
       {"tip_deviation_image_mm", "tip deviation at the converging image", "mm"},
+      {"tip_deviation_phase_mm", "tip deviation at the view's breathing phase", "mm"},
       {"execution_time_s", "execution time", "s"},
   };
   return metrics;
@@ -247,6 +248,7 @@ std::string summaryJson(const std::vector<Trial>& trials, const EvaluationSetup&
   const double minutes = setup.wall_time_s / 60.0;
   nlohmann::json j = {{"conditions", setup.conditions},
                       {"trocar_following", setup.trocar_following},
+                      {"breathing_compensation", setup.breathing_compensation},
                       {"trials_per_scenario", setup.trials_per_scenario},
                       {"seed0", setup.seed0},
                       {"jobs", setup.jobs},
@@ -378,7 +380,8 @@ std::vector<Trial> parseTrialsCsv(const std::string& text) {
 std::string reportMarkdown(const std::vector<Trial>& trials, const EvaluationSetup& setup) {
   std::ostringstream s;
   s << "# pivot evaluate: " << setup.trials_per_scenario << " trials per scenario, conditions `" << setup.conditions
-    << "`, trocar following " << (setup.trocar_following ? "on" : "off") << "\n\n";
+    << "`, trocar following " << (setup.trocar_following ? "on" : "off") << ", breathing compensation "
+    << (setup.breathing_compensation ? "on" : "off") << "\n\n";
   if (!setup.pooled_from.empty()) {
     std::uint64_t lo = trials.empty() ? 0 : trials.front().seed, hi = lo;
     for (const Trial& t : trials) {
@@ -442,9 +445,11 @@ std::string shellQuoted(const std::string& s) {
 }
 
 std::string reproduceCommand(const std::string& scenario, std::uint64_t seed, const std::string& conditions,
-                             bool trocar_following, const std::vector<std::string>& overrides) {
+                             bool trocar_following, bool breathing_compensation,
+                             const std::vector<std::string>& overrides) {
   std::string c = "pivot scenario " + scenario + " --seed " + std::to_string(seed) + " --conditions " + shellQuoted(conditions);
   if (trocar_following) c += " --trocar-following";
+  if (breathing_compensation) c += " --breathing-compensation";
   for (const std::string& a : overrides) c += " --set " + shellQuoted(a);
   return c + " --out results/";
 }

@@ -48,6 +48,7 @@ struct Trial {
 struct EvaluationSetup {
   std::string conditions = "realistic";
   bool trocar_following = false;
+  bool breathing_compensation = false;  ///< pivot scenario --breathing-compensation
   int trials_per_scenario = 0;
   std::uint64_t seed0 = 1;
   int jobs = 1;
@@ -63,9 +64,10 @@ struct EvaluationSetup {
 /// @p s quoted for a POSIX shell when it needs it (spaces, quotes, metacharacters).
 std::string shellQuoted(const std::string& s);
 /// The command that reproduces one trial: `pivot scenario NAME --seed S --conditions C [--trocar-following]
-/// [--set A]… --out results/`.
+/// [--breathing-compensation] [--set A]… --out results/`.
 std::string reproduceCommand(const std::string& scenario, std::uint64_t seed, const std::string& conditions,
-                             bool trocar_following, const std::vector<std::string>& overrides);
+                             bool trocar_following, bool breathing_compensation,
+                             const std::vector<std::string>& overrides);
 /// Pools the trials of several runs of the same world: each (scenario, seed) once, from the first run that has
 /// it (runs in the order given, each in its own order); @p duplicates counts the ones left out.
 std::vector<Trial> poolTrials(const std::vector<std::vector<Trial>>& runs, int& duplicates);

@@ -148,6 +148,7 @@ class Runner {
     const bool breathing = c.patient.breathing_rate_per_min > 0 &&
                            (c.patient.port_amplitude_m > 0 || c.patient.organ_amplitude_m > 0);
     breath_period_s_ = breathing ? 60.0 / c.patient.breathing_rate_per_min : 0.0;
+    breathing_phase0_rad_ = c.patient.breathing_phase_rad;
   }
 
   Metrics run() {
@@ -157,6 +158,7 @@ class Runner {
     m.seed = options_.seed;
     m.conditions = options_.conditions;
     m.trocar_following = options_.trocar_following;
+    m.breathing_compensation = options_.breathing_compensation;
     m.breath_period_s = breath_period_s_;
     runtime_.start();
 
@@ -251,7 +253,7 @@ class Runner {
     m.wall_force_max_n = force.max;
     m.wall_force_mean_n = force.mean;
     if (outcome.state == SessionState::Converged && breath_period_s_ > 0) {
-      const std::vector<double> mpd = mpdOverOneBreath(goal);
+      const std::vector<double> mpd = mpdOverOneBreath(goal, m.tip_deviation_phase_mm);
       m.final_mpd_breath_frames = static_cast<int>(mpd.size());
       if (!mpd.empty()) {
         m.final_mpd_breath_median_px = median(mpd);
@@ -321,6 +323,7 @@ class Runner {
     servo::SessionParams p;
     p.homography.detector = vision::detectorFromName(o.detector);
     p.trocar_following = o.trocar_following;
+    p.breathing_compensation.enabled = o.breathing_compensation;
     p.mpd_final_px = o.mpd_final_px;
     return p;
   }
@@ -472,7 +475,24 @@ class Runner {
   // while the MPD of the live frames to the target view is measured (preprocessing and tracking as the
   // session's, one analysis per vision latency as the servo's). @return the MPD of each frame with a valid
   // homography.
-  std::vector<double> mpdOverOneBreath(const servo::View& goal) {
+  // The breathing's phase at @p time_s (ground truth, the simulator's), in [0, 2π).
+  double breathingPhase(double time_s) const {
+    const double theta = 2.0 * std::numbers::pi * time_s / breath_period_s_ + breathing_phase0_rad_;
+    return theta - 2.0 * std::numbers::pi * std::floor(theta / (2.0 * std::numbers::pi));
+  }
+
+  // Holds one breath after convergence: the MPD of every analysed frame, and in @p tip_deviation_phase_mm the
+  // tip deviation where the breathing passes the phase of the goal's capture (linear between the two control
+  // samples around it; −1 if the breath did not pass it).
+  std::vector<double> mpdOverOneBreath(const servo::View& goal, double& tip_deviation_phase_mm) {
+    tip_deviation_phase_mm = -1;
+    const double capture_phase = breathingPhase(goal.capture_time_s);
+    const auto phase_from_capture = [&](double t) {  // in [−π, π)
+      const double d = breathingPhase(t) - capture_phase;
+      return d - 2.0 * std::numbers::pi * std::floor((d + std::numbers::pi) / (2.0 * std::numbers::pi));
+    };
+    double previous_d = 0, previous_dev = -1;
+    const double dt = runtime_.backends().robot->period();
     vision::Preprocessor preprocessor(runtime_.backends().camera->cameraModel(), runtime_.session().params().preprocess);
     vision::TrackerParams tracker_params;
     tracker_params.homography = runtime_.session().params().homography;
@@ -483,7 +503,17 @@ class Runner {
     const double end = runtime_.clock().now() + breath_period_s_;
     std::uint64_t last_sequence = ~std::uint64_t{0};
     while (runtime_.clock().now() + 1e-9 < end) {
-      runtime_.runFor(step);
+      for (double t = 0; t < step - 1e-9; t += dt) {  // control-rate truth for the phase crossing
+        runtime_.runFor(dt);
+        const runtime::WorldTruth gt = world_.truth();
+        const double d = phase_from_capture(gt.time_s);
+        const double dev = 1e3 * tipDeviation(gt, *goal.ground_truth_camera_phantom);
+        if (tip_deviation_phase_mm < 0 && previous_dev >= 0 && previous_d < 0 && d >= 0 && d - previous_d < 1.0) {
+          tip_deviation_phase_mm = previous_dev + (dev - previous_dev) * (-previous_d / (d - previous_d));
+        }
+        previous_d = d;
+        previous_dev = dev;
+      }
       runtime::Frame frame;
       if (!runtime_.backends().camera->latestFrame(frame) || frame.sequence == last_sequence) continue;
       last_sequence = frame.sequence;
@@ -502,6 +532,7 @@ class Runner {
   runtime::WorldPort& world_;
   std::mt19937_64 jitter_rng_;
   double breath_period_s_ = 0;
+  double breathing_phase0_rad_ = 0;
   std::vector<Sample> samples_;
   std::vector<double> switch_times_;
   std::vector<std::pair<std::string, cv::Mat>> snapshots_;
@@ -529,6 +560,7 @@ nlohmann::json metricsJson(const Metrics& m) {
                                {"period_s", m.breath_period_s}, {"frames", m.final_mpd_breath_frames}}},
       {"tip_deviation_mm", orNull(m.tip_deviation_mm)},
       {"tip_deviation_image_mm", orNull(m.tip_deviation_image_mm)},
+      {"tip_deviation_phase_mm", orNull(m.tip_deviation_phase_mm)},
       {"joint_deviation_deg", {{"mean", m.joint_deviation_mean_deg}, {"std", m.joint_deviation_std_deg}}},
       {"camera_motion_mm", m.camera_motion_mm},
       {"camera_rotation_deg", m.camera_rotation_deg},
@@ -537,6 +569,7 @@ nlohmann::json metricsJson(const Metrics& m) {
       {"seed", m.seed},
       {"conditions", m.conditions},
       {"trocar_following", m.trocar_following},
+      {"breathing_compensation", m.breathing_compensation},
   };
 }
 
@@ -643,16 +676,19 @@ std::string summaryTable(const std::vector<Metrics>& runs) {
   s.setf(std::ios::fixed);
   s.precision(2);
   s << "| scenario | success | RCM dev. (model, paper) max / mean ± std [mm] | RCM dev. (true) max / mean ± std [mm] | "
-       "wall force max / mean [N] | final MPD [px] | MPD over a breath, median [px] | tip dev. [mm] | joints Δq [°] | "
+       "wall force max / mean [N] | final MPD [px] | MPD over a breath, median [px] | tip dev. [mm] | "
+       "tip dev. at the view's breathing phase [mm] | joints Δq [°] | "
        "camera Δx [mm] | α [°] | time [s] | path | limit viol. |\n";
-  s << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
+  s << "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n";
   for (const Metrics& m : runs) {
     s << "| " << m.scenario << " | " << (m.success ? "yes" : "NO") << " | " << std::setprecision(3) << m.rcm_max_mm
       << " / " << m.rcm_mean_mm << " ± " << m.rcm_std_mm << " | " << m.rcm_true_max_mm << " / " << m.rcm_true_mean_mm
       << " ± " << m.rcm_true_std_mm << " | " << m.wall_force_max_n << " / " << m.wall_force_mean_n << std::setprecision(2)
       << " | " << m.final_mpd_mean_px << " ± " << m.final_mpd_std_px << " | "
       << (m.final_mpd_breath_median_px >= 0 ? fixed(m.final_mpd_breath_median_px, 2) : std::string("–")) << " | "
-      << m.tip_deviation_mm << " | " << m.joint_deviation_mean_deg << " ± " << m.joint_deviation_std_deg << " | "
+      << m.tip_deviation_mm << " | "
+      << (m.tip_deviation_phase_mm >= 0 ? fixed(m.tip_deviation_phase_mm, 2) : std::string("–")) << " | "
+      << m.joint_deviation_mean_deg << " ± " << m.joint_deviation_std_deg << " | "
       << m.camera_motion_mm << " | " << m.camera_rotation_deg << " | " << m.execution_time_s << " | " << m.path_length
       << " | " << m.limit_violations << " |\n";
   }

@@ -34,6 +34,9 @@ struct Options {
   /// Trocar following (servo::SessionParams::trocar_following; docs/method.md §trocar-following). Off: the
   /// paper's fixed RCM.
   bool trocar_following = false;
+  /// Respiratory compensation from the simulated ventilator's sync signal
+  /// (servo::SessionParams::breathing_compensation; docs/method.md §respiratory-compensation). Off: the paper's servo.
+  bool breathing_compensation = false;
   /// The simulated world's conditions: ideal, realistic (default), harsh, or a conditions YAML file.
   std::string conditions = "realistic";
   std::vector<std::string> condition_overrides;  ///< "section.field=value"
@@ -89,6 +92,7 @@ struct Metrics {
   double rcm_p95_mm = 0, rcm_true_p95_mm = 0;               ///< 95th percentile over the servo's control steps
   double wall_force_max_n = 0, wall_force_mean_n = 0;       ///< force on the abdominal wall, during the servo
   bool trocar_following = false;
+  bool breathing_compensation = false;
   double final_mpd_mean_px = -1, final_mpd_std_px = 0;      ///< over the frames confirming convergence
   double final_paper_mpd_mean_px = -1, final_paper_mpd_std_px = 0;  ///< the paper's MPD, same frames
   /// Convergence over a breath (docs/method.md §periodic-convergence): the MPD to the target view of the
@@ -104,6 +108,11 @@ struct Metrics {
   /// latency): how well the servo reproduced the view, without the patient's motion during the image
   /// latency and the 0.1 s after (docs/method.md §periodic-convergence). −1 without convergence.
   double tip_deviation_image_mm = -1;
+  /// The same at the first instant after convergence when the breathing is back at its phase at the view's
+  /// capture, the arm holding still (docs/method.md §respiratory-compensation): how far the camera is from
+  /// where the view was captured, without the organs' displacement between two phases of the breath.
+  /// −1 without breathing or convergence.
+  double tip_deviation_phase_mm = -1;
   double joint_deviation_mean_deg = 0, joint_deviation_std_deg = 0;  ///< final q vs. q at the target view
   double camera_motion_mm = 0;         ///< ‖Δx_{i+1}‖ from servo start to end
   double camera_rotation_deg = 0;      ///< angle-axis angle from servo start to end

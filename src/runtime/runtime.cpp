@@ -83,6 +83,10 @@ struct Runtime::Impl {
   // ---- control thread state (touched only by the thread running the loop) ----
   servo::JointState js;
   std::uint64_t last_state_sequence = 0;
+  // The ventilator signal (optional port), handed to the session on every new cycle.
+  servo::VentilatorSync ventilator_sync;
+  bool have_ventilator = false;
+  std::uint64_t last_ventilator_sequence = 0;
   bool have_state = false;
   double last_state_clock = 0.0;
   RobotLink link = RobotLink::Waiting;
@@ -306,6 +310,12 @@ struct Runtime::Impl {
       have_state_snapshot = true;
     }
 
+    if (backends.ventilator && backends.ventilator->latestSync(ventilator_sync) &&
+        (!have_ventilator || ventilator_sync.sequence != last_ventilator_sequence)) {
+      have_ventilator = true;
+      last_ventilator_sequence = ventilator_sync.sequence;
+      session->noteVentilator(ventilator_sync);
+    }
     session->feedback(feedback);
     visionTick(now, feedback.state == servo::SessionState::Servoing);
 

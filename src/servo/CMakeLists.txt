@@ -3,7 +3,8 @@ find_package(OpenCV REQUIRED COMPONENTS core imgproc imgcodecs)
 add_library(pivot_servo
   view_graph.cpp
   session.cpp
-  task_filter.cpp)
+  task_filter.cpp
+  breathing_compensator.cpp)
 add_library(pivot::servo ALIAS pivot_servo)
 target_include_directories(pivot_servo PUBLIC
   $<BUILD_INTERFACE:${PROJECT_SOURCE_DIR}/include> $<INSTALL_INTERFACE:include>)

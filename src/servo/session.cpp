@@ -5,6 +5,7 @@
 
 #include <cmath>
 #include <mutex>
+#include <optional>
 #include <stdexcept>
 
 namespace pivot::servo {
@@ -100,12 +101,14 @@ struct ServoSession::Impl {
         tracker(trackerParams(p.homography)),
         follower(p.trocar_follower),
         filter(p.moving_average_length),
+        compensator(p.breathing_compensation),
         kin(m),
         link_i(m.linkId(s.link_i)),
         link_optical(m.linkId(s.link_optical)) {
     if (p.mpd_final_px <= 0 || p.mpd_intermediate_px < p.mpd_final_px || p.hold_after_s <= 0 ||
         p.abort_after_s < p.hold_after_s || p.rcm_fault_bound_m <= 0 || p.final_confirm_frames < 1 ||
-        p.manual_twist_timeout_s <= 0 || p.moving_average_length < 1 || !(p.unverified_edge_cost >= 1.0)) {
+        p.manual_twist_timeout_s <= 0 || p.moving_average_length < 1 || !(p.unverified_edge_cost >= 1.0) ||
+        !(p.ventilator_timeout_periods > 0)) {
       throw std::invalid_argument("invalid servo session parameters (thresholds, timeouts or filter length)");
     }
     hold_q.setZero(m.nq());
@@ -136,6 +139,11 @@ struct ServoSession::Impl {
 
   ViewGraph graph;
   TaskErrorFilter filter;
+  // Respiratory compensation (SessionParams::breathing_compensation), fitted over the last view's frames.
+  BreathingCompensator compensator;
+  VentilatorSync ventilator;
+  bool compensating = false;  ///< the last frame's error was compensated
+  double compensating_since = -1.0;  ///< capture time of the first compensated frame of this goal
   robot::KinematicsData kin;
   robot::LinkId link_i, link_optical;
 
@@ -194,10 +202,21 @@ struct ServoSession::Impl {
   robot::JointVector last_command_q;
   double rcm_deviation = 0.0;
 
+  /// The ventilator's phase at @p time_s; none without a signal or when it is stale (no cycle onset for
+  /// ventilator_timeout_periods periods before now).
+  std::optional<double> phaseAt(double time_s) const {
+    if (!ventilator.valid || !(ventilator.period_s > 0) || !std::isfinite(ventilator.cycle_start_s)) return {};
+    if (now - ventilator.cycle_start_s > params.ventilator_timeout_periods * ventilator.period_s) return {};
+    return ventilatorPhase(ventilator.cycle_start_s, ventilator.period_s, time_s);
+  }
+
   void enterState(SessionState s, Reason r) {
     state = s;
     reason = r;
     filter.clear();
+    compensator.reset();
+    compensating = false;
+    compensating_since = -1.0;
     reset_task_pending = true;
     clearConfirm();
     if (s != SessionState::Manual) manual_twist.setZero();
@@ -320,6 +339,7 @@ Response ServoSession::capture(const Frame& frame, const JointState& js) {
   std::lock_guard lock(s.mutex);
   if (s.state == SessionState::Servoing) return {false, Reason::Servoing};
   const int previous = s.current_vertex;
+  view.breathing_phase_rad = s.phaseAt(frame.time_s);
   const int id = s.graph.addView(std::move(view));
   for (const auto& [other, n] : links) {
     if (other < id) s.graph.addEdge(other, id, n, 1.0);
@@ -376,6 +396,15 @@ bool ServoSession::clearFault() {
   if (s.reason == Reason::RcmDeviation && s.rcm_deviation > s.params.rcm_fault_bound_m) return false;
   s.enterState(SessionState::Idle, Reason::None);
   return true;
+}
+
+void ServoSession::noteVentilator(const VentilatorSync& sync) {
+  Impl& s = *impl_;
+  std::lock_guard lock(s.mutex);
+  if (!sync.valid || !(sync.period_s > 0) || !std::isfinite(sync.period_s) || !std::isfinite(sync.cycle_start_s)) {
+    return;  // a malformed signal is ignored; the last good one goes stale on its own
+  }
+  s.ventilator = sync;
 }
 
 void ServoSession::noteFrame(std::uint64_t sequence, double time_s) {
@@ -449,21 +478,46 @@ void ServoSession::applyAnalysis(const FrameAnalysis& a) {
   s.last_valid_homography_time = a.time_s;
   s.mpd_px = a.mpd_px;
   s.inliers = a.inliers;
-  s.filter.push(a.task_error);
 
   const bool last = s.path_index + 1 >= static_cast<int>(s.path.size());
+  // docs/method.md §respiratory-compensation: on the last view, remove the error's periodic part in the
+  // ventilator's phase, relative to the phase at which the view was captured.
+  Vector6d e = a.task_error;
+  s.compensating = false;
+  bool settled = true;  // final convergence may be judged (always without compensation) …
+  bool gated_out = false;  // … but not on this frame, which is outside the compensation's gate
+  if (last && s.params.breathing_compensation.enabled) {
+    const View& view = s.graph.view(s.path[static_cast<std::size_t>(s.path_index)]);
+    const std::optional<double> phase = s.phaseAt(a.time_s);
+    if (phase && view.breathing_phase_rad) {
+      s.compensator.add(a.time_s, *phase, s.ventilator.period_s, a.task_error);
+      if (s.compensator.ready()) {
+        e -= s.compensator.periodic(*phase, *view.breathing_phase_rad);
+        s.compensating = true;
+        if (s.compensating_since < 0) s.compensating_since = a.time_s;
+      }
+      settled = s.compensating && a.time_s - s.compensating_since >=
+                                      s.params.breathing_compensation.settle_periods * s.ventilator.period_s;
+      gated_out = settled && !s.compensator.inGate(*phase, *view.breathing_phase_rad);
+    }
+  }
+  s.filter.push(e);
+
   if (!last) {
     if (a.mpd_px < s.params.mpd_intermediate_px) {  // early convergence at intermediate vertices
       s.current_vertex = s.path[static_cast<std::size_t>(s.path_index)];
       ++s.path_index;
       ++s.goal_generation;
       s.filter.clear();
+      s.compensator.reset();
+      s.compensating_since = -1.0;
       s.reset_task_pending = true;
       s.clearConfirm();
     }
     return;
   }
-  if (a.mpd_px < s.params.mpd_final_px) {
+  if (gated_out) return;  // neither confirms nor breaks the run of confirming frames
+  if (settled && a.mpd_px < s.params.mpd_final_px) {
     ++s.confirm_count;
     s.confirm_mpd.add(a.mpd_px);
     s.confirm_paper_mpd.add(a.paper_mpd_px);
@@ -617,6 +671,7 @@ void ServoSession::feedback(Feedback& f) const {
   f.lambda = s.controller.lambda();
   f.time_s = s.now;
   f.rcm_initialised = s.rcm_initialised;
+  f.breathing_compensating = s.compensating;
 }
 
 std::pair<double, double> ServoSession::finalMpd() const {

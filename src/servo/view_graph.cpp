@@ -8,6 +8,7 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <numbers>
 #include <fcntl.h>
 #include <unistd.h>
 
@@ -248,6 +249,7 @@ void ViewGraph::save(const std::string& dir_text) const {
     jv["K"] = {v.K(0, 0), v.K(0, 1), v.K(0, 2), v.K(1, 0), v.K(1, 1), v.K(1, 2), v.K(2, 0), v.K(2, 1), v.K(2, 2)};
     jv["joint_positions"] = std::vector<double>(v.joint_positions.data(), v.joint_positions.data() + v.joint_positions.size());
     jv["capture_time_s"] = v.capture_time_s;
+    if (v.breathing_phase_rad) jv["breathing_phase_rad"] = *v.breathing_phase_rad;
     if (v.ground_truth_camera_world) jv["ground_truth_camera_world"] = isometryToJson(*v.ground_truth_camera_world);
     if (v.ground_truth_camera_phantom) jv["ground_truth_camera_phantom"] = isometryToJson(*v.ground_truth_camera_phantom);
     views.push_back(jv);
@@ -356,6 +358,13 @@ ViewGraph ViewGraph::load(const std::string& dir_text, const vision::HomographyE
       }
       v.capture_time_s = jv.contains("capture_time_s") ? finiteNumber(jv["capture_time_s"], "capture_time_s of " + what) : 0.0;
       if (v.capture_time_s < 0) throw GraphError("capture_time_s of " + what + " is negative");
+      if (jv.contains("breathing_phase_rad")) {
+        const double phase = finiteNumber(jv["breathing_phase_rad"], "breathing_phase_rad of " + what);
+        if (phase < 0 || phase >= 2.0 * std::numbers::pi) {
+          throw GraphError("breathing_phase_rad of " + what + " must lie in [0, 2π)");
+        }
+        v.breathing_phase_rad = phase;
+      }
       if (jv.contains("ground_truth_camera_world")) v.ground_truth_camera_world = isometryFromJson(jv["ground_truth_camera_world"], "ground truth of " + what);
       if (jv.contains("ground_truth_camera_phantom")) v.ground_truth_camera_phantom = isometryFromJson(jv["ground_truth_camera_phantom"], "ground truth of " + what);
       v.features = estimator.describe(v.image);

@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <limits>
+#include <numbers>
 #include <sstream>
 #include <variant>
 
@@ -50,6 +51,7 @@ std::vector<Field> fields(Conditions& c) {
       {"patient", "organ_amplitude_m", &p.organ_amplitude_m, 0, 0.02},
       {"patient", "breathing_phase_rad", &p.breathing_phase_rad, -inf, inf},
       {"patient", "wall_stiffness_n_per_m", &p.wall_stiffness_n_per_m, 0, 1e5},
+      {"patient", "ventilator_sync_jitter_s", &p.ventilator_sync_jitter_s, 0, 1.0},
       {"image", "specular", &i.specular, 0, 100},
       {"image", "specular_exponent", &i.specular_exponent, 1, 10000},
       {"image", "exposure_time_s", &i.exposure_time_s, 0, 0.1},
@@ -246,6 +248,40 @@ std::vector<std::string> conditionNames() {
   }
   std::sort(names.begin(), names.end());
   return names;
+}
+
+servo::VentilatorSync ventilatorSyncAt(const PatientConditions& patient, std::uint64_t seed, double time_s) {
+  servo::VentilatorSync sync;
+  const double f = patient.breathing_rate_per_min / 60.0;
+  if (!(f > 0) || !std::isfinite(time_s)) return sync;
+  const double period = 1.0 / f;
+  // Deterministic N(0, 1) per (seed, cycle): splitmix64 → two uniforms → Box–Muller.
+  const auto jitter = [&](std::int64_t n) {
+    if (patient.ventilator_sync_jitter_s <= 0) return 0.0;
+    const auto mix = [](std::uint64_t x) {
+      x += 0x9e3779b97f4a7c15ULL;
+      x = (x ^ (x >> 30)) * 0xbf58476d1ce4e5b9ULL;
+      x = (x ^ (x >> 27)) * 0x94d049bb133111ebULL;
+      return x ^ (x >> 31);
+    };
+    const std::uint64_t a = mix(seed * 0x632be59bd9b4e019ULL ^ static_cast<std::uint64_t>(n));
+    const std::uint64_t b = mix(a);
+    const double u1 = (static_cast<double>(a >> 11) + 0.5) * 0x1.0p-53;
+    const double u2 = static_cast<double>(b >> 11) * 0x1.0p-53;
+    return patient.ventilator_sync_jitter_s * std::sqrt(-2.0 * std::log(u1)) * std::cos(2.0 * std::numbers::pi * u2);
+  };
+  const double offset = patient.breathing_phase_rad / (2.0 * std::numbers::pi * f);  // onset n at n T − offset
+  auto n = static_cast<std::int64_t>(std::floor((time_s + offset) / period)) + 1;
+  double onset = 0.0;
+  for (int k = 0; k < 4; ++k, --n) {  // the newest onset whose (jittered) trigger has arrived by time_s
+    onset = static_cast<double>(n) * period - offset + jitter(n);
+    if (onset <= time_s) break;
+  }
+  sync.cycle_start_s = onset;
+  sync.period_s = period;
+  sync.sequence = static_cast<std::uint64_t>(n + (std::int64_t{1} << 40));
+  sync.valid = true;
+  return sync;
 }
 
 }  // namespace pivot::sim

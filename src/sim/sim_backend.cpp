@@ -223,6 +223,23 @@ class SimulatedWorldPort final : public runtime::WorldPort {
   std::shared_ptr<SimulatedWorld> w_;
 };
 
+// The patient's ventilator (both time bases): its sync output on the runtime's clock, from the conditions.
+class SimulatedVentilator final : public runtime::VentilatorPort {
+ public:
+  SimulatedVentilator(const Conditions& c, std::shared_ptr<runtime::Clock> clock)
+      : patient_(c.patient), seed_(c.seed), clock_(std::move(clock)) {}
+  std::string name() const override { return "sim:ventilator"; }
+  bool latestSync(servo::VentilatorSync& sync) override {
+    sync = ventilatorSyncAt(patient_, seed_, clock_->now());
+    return sync.valid;
+  }
+
+ private:
+  PatientConditions patient_;
+  std::uint64_t seed_;
+  std::shared_ptr<runtime::Clock> clock_;
+};
+
 // ========================================= real time ===================================================
 // The simulation thread: the only one that touches the Simulation once it runs. Physics at its rate paced
 // to the wall clock, the newest command applied at every physics step, the endoscope frame at its rate,
@@ -552,6 +569,7 @@ runtime::Backends makeBackends(const BackendOptions& options) {
     b.clock = std::make_shared<SimulatedClock>(world);
     b.world = std::make_shared<SimulatedWorldPort>(world);
   }
+  b.ventilator = std::make_shared<SimulatedVentilator>(options.sim.conditions, b.clock);
   return b;
 }
 
@@ -599,6 +617,7 @@ void registerBackends(runtime::BackendFactory& factory) {
         b.camera = made.camera;
         b.clock = made.clock;
         b.world = made.world;
+        b.ventilator = made.ventilator;
       },
       "the MuJoCo simulation of the arm, endoscope and phantom (brings its own camera and clock)");
 }

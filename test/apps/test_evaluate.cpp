@@ -45,6 +45,7 @@ TEST(Evaluate, TwoTrialsOfTheShortestScenarioWriteEveryOutput) {
   const nlohmann::json summary = nlohmann::json::parse(read(dir / "summary.json"));
   EXPECT_EQ(summary["conditions"], "ideal");
   EXPECT_EQ(summary["trocar_following"], false);
+  EXPECT_EQ(summary["breathing_compensation"], false);
   const nlohmann::json& s = summary["scenarios"]["any-to-any"];
   EXPECT_EQ(s["trials"], 2);
   EXPECT_EQ(s["successes"].get<int>() == 2, r.exit_code == 0);
@@ -77,6 +78,11 @@ TEST(Evaluate, TwoTrialsOfTheShortestScenarioWriteEveryOutput) {
   const CliRun other = pivot(again + " --conditions realistic");
   EXPECT_EQ(other.exit_code, 1);
   EXPECT_NE(other.output.find("was run with conditions ideal, this run has realistic"), std::string::npos) << other.output;
+  EXPECT_EQ(read(dir / "trials.csv"), csv);
+  const CliRun compensated = pivot(again + " --conditions ideal --breathing-compensation");
+  EXPECT_EQ(compensated.exit_code, 1);
+  EXPECT_NE(compensated.output.find("was run with breathing compensation off, this run has on"), std::string::npos)
+      << compensated.output;
   EXPECT_EQ(read(dir / "trials.csv"), csv);
   fs::remove_all(dir);
 }

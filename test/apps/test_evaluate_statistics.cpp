@@ -208,10 +208,10 @@ TEST(EvaluationOutputs, PoolingKeepsTheFirstRunsTrialOfEachScenarioSeed) {
 }
 
 TEST(EvaluationOutputs, ReproducingCommandQuotesWhatTheShellWouldSplit) {
-  EXPECT_EQ(reproduceCommand("any-to-any", 4, "realistic", false, {}),
+  EXPECT_EQ(reproduceCommand("any-to-any", 4, "realistic", false, false, {}),
             "pivot scenario any-to-any --seed 4 --conditions realistic --out results/");
-  EXPECT_EQ(reproduceCommand("tool-motion", 12, "my world.yaml", true, {"arm.dead_time_s=0.03", "a=it's"}),
-            "pivot scenario tool-motion --seed 12 --conditions 'my world.yaml' --trocar-following --set arm.dead_time_s=0.03 "
+  EXPECT_EQ(reproduceCommand("tool-motion", 12, "my world.yaml", true, true, {"arm.dead_time_s=0.03", "a=it's"}),
+            "pivot scenario tool-motion --seed 12 --conditions 'my world.yaml' --trocar-following --breathing-compensation --set arm.dead_time_s=0.03 "
             "--set 'a=it'\\''s' --out results/");
   EXPECT_EQ(shellQuoted(""), "''");
 }

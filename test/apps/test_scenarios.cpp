@@ -78,7 +78,10 @@ TEST(Scenario, AnyToAnyOnTheSixJointUr5e) {
 // shaft to the controller's x_trocar) and the true one (true shaft to the true, breathing port) are both
 // reported; with the fixed RCM the true one is dominated by the port's 2 mm breathing, which trocar
 // following tracks from the measured external torques: the true deviation and the wall force both fall.
-TEST(Scenario, RealisticWorldAnyToAnyConvergesAndTrocarFollowingLowersTheTrueRcmDeviation) {
+// Breathing compensation from the ventilator's phase (docs/method.md §respiratory-compensation), in the same
+// seeded run with trocar following, brings the camera back to where the view was captured: the tip deviation
+// at the view's breathing phase falls below 0.5 mm, from 2.1 mm with the plain servo.
+TEST(Scenario, RealisticWorldAnyToAnyTrocarFollowingAndBreathingCompensation) {
   Options o = ciOptions();
   o.conditions = "realistic";
   const Metrics fixed = run(Kind::AnyToAny, o);
@@ -86,7 +89,10 @@ TEST(Scenario, RealisticWorldAnyToAnyConvergesAndTrocarFollowingLowersTheTrueRcm
   o.trocar_following = true;
   const Metrics following = run(Kind::AnyToAny, o);
   print(following);
-  for (const Metrics* m : {&fixed, &following}) {
+  o.breathing_compensation = true;
+  const Metrics compensated = run(Kind::AnyToAny, o);
+  print(compensated);
+  for (const Metrics* m : {&fixed, &following, &compensated}) {
     EXPECT_TRUE(m->success) << m->failure;
     EXPECT_EQ(m->limit_violations, 0);
     EXPECT_GE(m->final_mpd_mean_px, 0.0);
@@ -107,7 +113,16 @@ TEST(Scenario, RealisticWorldAnyToAnyConvergesAndTrocarFollowingLowersTheTrueRcm
     EXPECT_GE(m->final_mpd_breath_frames, 40);
     EXPECT_GE(m->final_mpd_breath_median_px, 0.0);
     EXPECT_GE(m->final_mpd_breath_max_px, m->final_mpd_breath_median_px);
+    EXPECT_GE(m->tip_deviation_phase_mm, 0.0);  // the breath after convergence passed the view's phase
   }
+  // The compensated servo converges later (fit, settling, gate: at least two breaths on the last view) and
+  // closer to the view's pose at its phase of the breath, and also 0.1 s after convergence.
+  EXPECT_TRUE(compensated.breathing_compensation);
+  EXPECT_FALSE(following.breathing_compensation);
+  EXPECT_GT(compensated.execution_time_s, following.execution_time_s);
+  EXPECT_LT(compensated.tip_deviation_phase_mm, 0.5);
+  EXPECT_LT(compensated.tip_deviation_phase_mm, 0.5 * following.tip_deviation_phase_mm);
+  EXPECT_LT(compensated.tip_deviation_mm, following.tip_deviation_mm);
   // With the fixed RCM the model sees almost no deviation while the truth is off by the breathing.
   EXPECT_LT(fixed.rcm_mean_mm, 0.5 * fixed.rcm_true_mean_mm);
   EXPECT_FALSE(fixed.trocar_following);
@@ -120,7 +135,8 @@ TEST(Scenario, RealisticWorldAnyToAnyConvergesAndTrocarFollowingLowersTheTrueRcm
   // metrics.json carries both metrics, the wall force, the conditions and the following flag.
   const std::string json = metricsJsonText(following);
   for (const char* key : {"\"rcm_deviation_mm\"", "\"rcm_deviation_true_mm\"", "\"wall_force_n\"", "\"conditions\": \"realistic\"",
-                          "\"trocar_following\": true", "\"final_mpd_breath_px\"", "\"median\"", "\"tip_deviation_image_mm\""}) {
+                          "\"trocar_following\": true", "\"final_mpd_breath_px\"", "\"median\"", "\"tip_deviation_image_mm\"",
+                          "\"tip_deviation_phase_mm\"", "\"breathing_compensation\": false"}) {
     EXPECT_NE(json.find(key), std::string::npos) << key << " missing from\n" << json;
   }
   // The printed table shows both RCM deviations.

@@ -8,6 +8,8 @@
 #include <gtest/gtest.h>
 
 #include <limits>
+#include <numbers>
+#include <optional>
 
 namespace pivot::servo {
 namespace {
@@ -17,12 +19,13 @@ struct Rig {
   vision::CameraModel camera = vision::makeCameraModel(
       (Eigen::Matrix3d() << 400, 0, 240, 0, 400, 240, 0, 0, 1).finished(), vision::Vector5d::Zero(), {480, 480});
   cv::Mat tex = test::texture(900, 11);
-  ServoSession session{model, robot::tiltEndoscope(), camera};
+  SessionParams params;
+  ServoSession session{model, robot::tiltEndoscope(), camera, params};
   JointState js;
   std::uint64_t sequence = 0;
   double t = 0.0;
 
-  Rig() {
+  explicit Rig(const SessionParams& p = {}) : params(p) {
     js.position = robot::authorsStartConfiguration();
     js.velocity = Eigen::VectorXd::Zero(7);
     js.valid = true;
@@ -369,6 +372,119 @@ TEST(ServoSessionTrocarFollowing, ConvergedKeepsFollowingUntilStop) {
   EXPECT_TRUE(c.qd_command.isZero(0.0));
   EXPECT_EQ(session.feedback().p_trocar_world, stopped);
   EXPECT_EQ(session.feedback().state, SessionState::Converged);
+}
+
+}  // namespace
+}  // namespace pivot::servo
+
+namespace pivot::servo {
+namespace {
+
+// Respiratory compensation (docs/method.md §respiratory-compensation) on synthetic frames: the camera is still
+// and the organs breathe, 3 px × (sin φ − sin φ_v) in the image. The paper's servo sees a view error that comes
+// and goes with the breath and converges the first time the breath carries the image through 1.5 px. With the
+// compensation the fitted breathing is removed from the task error, and convergence waits for the fit, its
+// settling and the gate around the capture's phase.
+struct BreathingRig {
+  static constexpr double kPeriod = 5.0, kPhaseView = 0.9, kAmplitudePx = 3.0, kFrameDt = 1.0 / 15.0;
+  Rig r;
+  VentilatorSync sync{0.0, kPeriod, 1, true};
+  bool ventilator_on = true;
+  explicit BreathingRig(const SessionParams& p) : r(p) {}
+  double phase() const { return ventilatorPhase(0.0, kPeriod, r.t); }
+  void advanceTo(double t) {
+    while (r.t < t) {
+      r.tick();
+      if (r.t - sync.cycle_start_s >= kPeriod) {  // the ventilator's next cycle onset
+        sync.cycle_start_s += kPeriod;
+        ++sync.sequence;
+      }
+      if (ventilator_on) r.session.noteVentilator(sync);
+    }
+  }
+  // Frames until convergence or @p until_s; returns the convergence time (−1: none) and the largest |e_vy| of
+  // the filtered task error over its last period.
+  std::pair<double, double> servo(double until_s) {
+    double worst = 0.0;
+    while (r.t < until_s) {
+      advanceTo(r.t + kFrameDt);
+      r.session.processFrame(r.frame(0, kAmplitudePx * (std::sin(phase()) - std::sin(kPhaseView))));
+      const Feedback f = r.session.feedback();
+      if (f.state == SessionState::Converged) return {r.t, worst};
+      EXPECT_EQ(f.state, SessionState::Servoing);
+      if (f.state != SessionState::Servoing) return {-1.0, worst};
+      if (r.t > until_s - kPeriod) worst = std::max(worst, std::abs(f.task_error(1)));
+    }
+    return {-1.0, worst};
+  }
+  // The view is captured at the ventilator phase kPhaseView; the servo to it starts there.
+  void captureAndExecute() {
+    ASSERT_TRUE(r.session.initialiseRcm(r.js));
+    advanceTo(kPhaseView / (2 * std::numbers::pi) * kPeriod);
+    ASSERT_TRUE(r.session.capture(r.frame(0, 0), r.js));
+    ASSERT_TRUE(r.session.execute(0));
+  }
+};
+
+SessionParams compensated(bool on, double mpd_final_px = SessionParams{}.mpd_final_px) {
+  SessionParams p;
+  p.breathing_compensation.enabled = on;
+  p.mpd_final_px = mpd_final_px;
+  return p;
+}
+
+TEST(ServoSessionBreathing, CompensationRemovesTheBreathingAndConvergesOnlyNearTheCapturePhase) {
+  BreathingRig plain(compensated(false));
+  ASSERT_NO_FATAL_FAILURE(plain.captureAndExecute());
+  const double t_start = plain.r.t;
+  const std::optional<double> captured = plain.r.session.graphSnapshot().view(0).breathing_phase_rad;
+  ASSERT_TRUE(captured.has_value()) << "a view captured with a ventilator signal carries its phase";
+  EXPECT_NEAR(*captured, BreathingRig::kPhaseView, 0.01);
+  const double t_plain = plain.servo(20.0).first;
+  ASSERT_GE(t_plain, 0.0);
+  EXPECT_LT(t_plain - t_start, 1.0) << "the paper's servo converges while the breath is near the capture";
+
+  BreathingRig comp(compensated(true));
+  ASSERT_NO_FATAL_FAILURE(comp.captureAndExecute());
+  const auto [t_converged, e_vy_compensated] = comp.servo(30.0);
+  ASSERT_GE(t_converged, 0.0) << "converges";
+  EXPECT_GE(t_converged - t_start, 2 * BreathingRig::kPeriod - 0.2) << "one period of fit, one of settling";
+  // Converged inside the gate: the organs near where they were at the capture (the image displacement at most
+  // 20 % of its peak-to-peak 3 px × (1 + sin φ_v)).
+  const double displacement_px = BreathingRig::kAmplitudePx * std::abs(std::sin(comp.phase()) - std::sin(BreathingRig::kPhaseView));
+  EXPECT_LT(displacement_px, 0.25 * BreathingRig::kAmplitudePx * (1 + std::sin(BreathingRig::kPhaseView)))
+      << "phase at convergence " << comp.phase();
+
+  // Over the period before that, the compensated error had the breathing removed; the plain servo's (never
+  // allowed to converge) swings with it.
+  BreathingRig never(compensated(false, 0.1));
+  ASSERT_NO_FATAL_FAILURE(never.captureAndExecute());
+  const double e_vy_plain = never.servo(t_converged).second;
+  EXPECT_GT(e_vy_plain, 3.0 * e_vy_compensated) << "plain " << e_vy_plain << ", compensated " << e_vy_compensated;
+}
+
+TEST(ServoSessionBreathing, WithoutAVentilatorSignalTheServoIsThePapers) {
+  // The signal stops after the capture: two periods later it is stale, the phase unknown, and the session
+  // converges as the paper's servo does on a still image.
+  BreathingRig stale(compensated(true));
+  ASSERT_NO_FATAL_FAILURE(stale.captureAndExecute());
+  stale.ventilator_on = false;
+  const double t_stale = stale.sync.cycle_start_s + 2 * BreathingRig::kPeriod;  // ventilator_timeout_periods
+  while (stale.r.session.feedback().state == SessionState::Servoing && stale.r.t < 30.0) {
+    stale.advanceTo(stale.r.t + BreathingRig::kFrameDt);
+    stale.r.session.processFrame(stale.r.frame(0, 0));  // a still image: no breathing to see
+  }
+  EXPECT_EQ(stale.r.session.feedback().state, SessionState::Converged);
+  EXPECT_GE(stale.r.t, t_stale) << "compensation waits for its fit while the signal is fresh";
+  EXPECT_LT(stale.r.t, t_stale + 1.0) << "then the paper's criterion applies at once";
+  // Only malformed signals: ignored, and a view captured then has no phase.
+  Rig r(compensated(true));
+  ASSERT_TRUE(r.session.initialiseRcm(r.js));
+  r.session.noteVentilator(VentilatorSync{std::nan(""), 5.0, 1, true});
+  r.session.noteVentilator(VentilatorSync{0.0, -1.0, 2, true});
+  r.session.noteVentilator(VentilatorSync{0.0, 5.0, 3, false});
+  ASSERT_TRUE(r.session.capture(r.frame(0, 0), r.js));
+  EXPECT_FALSE(r.session.graphSnapshot().view(0).breathing_phase_rad.has_value());
 }
 
 }  // namespace

@@ -63,11 +63,17 @@ TEST(ViewGraph, SaveLoadRoundTrip) {
   Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
   T.translation() << 0.1, 0.2, 0.3;
   ASSERT_TRUE(g.setGroundTruth(2, T, T.inverse()));
+  View with_phase = makeView(estimator, 4);
+  with_phase.breathing_phase_rad = 2.25;  // captured with a ventilator signal
+  g.addView(std::move(with_phase));
   const fs::path dir = freshDir("roundtrip");
   g.save(dir.string());
   const ViewGraph h = ViewGraph::load(dir.string(), estimator);
-  ASSERT_EQ(h.numViews(), 3);
+  ASSERT_EQ(h.numViews(), 4);
   ASSERT_EQ(h.edges().size(), 2u);
+  ASSERT_TRUE(h.view(3).breathing_phase_rad.has_value());
+  EXPECT_EQ(*h.view(3).breathing_phase_rad, 2.25);
+  EXPECT_FALSE(h.view(0).breathing_phase_rad.has_value());
   EXPECT_EQ(h.edges()[0].inliers, 55);
   EXPECT_EQ(h.edges()[1].cost, 100.0);
   for (int k = 0; k < 3; ++k) {

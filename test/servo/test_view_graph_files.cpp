@@ -114,6 +114,8 @@ TEST_F(GraphFiles, LoadChecksEveryValue) {
   expectRefused(with([](json& d) { d["edges"][0]["inliers"] = -3; }), "out of range");
   expectRefused(with([](json& d) { d["edges"][0]["cost"] = 0; }), "cost");
   expectRefused(with([](json& d) { d["views"][0]["capture_time_s"] = -1; }), "negative");
+  expectRefused(with([](json& d) { d["views"][0]["breathing_phase_rad"] = 6.3; }), "[0, 2π)");
+  expectRefused(with([](json& d) { d["views"][1]["breathing_phase_rad"] = "1"; }), "not a number");
   expectRefused(with([](json& d) { d["views"][0]["ground_truth_camera_world"] = json::array({{2, 0, 0, 0}, {0, 1, 0, 0}, {0, 0, 1, 0}, {0, 0, 0, 1}}); }), "rigid");
   expectRefused(with([](json& d) { d["views"][0]["image"] = ".hidden.png"; }), "outside the folder");
   expectRefused(with([](json& d) { d["views"] = json::object(); }), "not an array");

@@ -290,6 +290,45 @@ TEST(SimConditions, BreathingMovesThePortAndTheOrgans) {
   EXPECT_NEAR(t_first_peak, 1.25, 0.011);  // a quarter of the 5 s breath
 }
 
+TEST(SimConditions, VentilatorSyncGivesTheBreathingPhaseWithinItsJitter) {
+  // The organs breathe as sin(2π f t + φ0): the ventilator's phase from its sync must be that argument (mod 2π),
+  // off only by the onset's timing error, which has the configured σ; never reported before it happened.
+  PatientConditions p;  // 12 /min, jitter σ 5 ms
+  p.breathing_phase_rad = 1.1;
+  const double f = p.breathing_rate_per_min / 60.0;
+  double sum_sq = 0;
+  int n = 0;
+  std::uint64_t last_sequence = 0;
+  for (double t = 0.0; t < 600.0; t += 0.013) {  // 120 breaths
+    const servo::VentilatorSync s = ventilatorSyncAt(p, 3, t);
+    ASSERT_TRUE(s.valid);
+    EXPECT_DOUBLE_EQ(s.period_s, 5.0);
+    EXPECT_LE(s.cycle_start_s, t) << "an onset is reported only once it has happened";
+    EXPECT_LT(t - s.cycle_start_s, s.period_s + 0.05);
+    const double theta = 2.0 * std::numbers::pi * f * t + p.breathing_phase_rad;
+    const double truth = theta - 2.0 * std::numbers::pi * std::floor(theta / (2.0 * std::numbers::pi));
+    double d = servo::ventilatorPhase(s.cycle_start_s, s.period_s, t) - truth;
+    d -= 2.0 * std::numbers::pi * std::round(d / (2.0 * std::numbers::pi));
+    EXPECT_LT(std::abs(d) / (2.0 * std::numbers::pi * f), 0.03);  // 6 σ
+    if (s.sequence != last_sequence) {  // one sample per cycle for the jitter's σ
+      sum_sq += d * d / std::pow(2.0 * std::numbers::pi * f, 2);
+      ++n;
+      last_sequence = s.sequence;
+    }
+  }
+  EXPECT_GE(n, 119);
+  EXPECT_NEAR(std::sqrt(sum_sq / n), 0.005, 0.0015);
+  // Deterministic per seed; another seed draws other timing errors; no jitter is the exact phase.
+  EXPECT_EQ(ventilatorSyncAt(p, 3, 42.0).cycle_start_s, ventilatorSyncAt(p, 3, 42.0).cycle_start_s);
+  EXPECT_NE(ventilatorSyncAt(p, 3, 42.0).cycle_start_s, ventilatorSyncAt(p, 4, 42.0).cycle_start_s);
+  p.ventilator_sync_jitter_s = 0;
+  const servo::VentilatorSync exact = ventilatorSyncAt(p, 3, 42.0);
+  EXPECT_NEAR(servo::ventilatorPhase(exact.cycle_start_s, exact.period_s, 42.0),
+              std::fmod(2.0 * std::numbers::pi * f * 42.0 + p.breathing_phase_rad, 2.0 * std::numbers::pi), 1e-9);
+  p.breathing_rate_per_min = 0;
+  EXPECT_FALSE(ventilatorSyncAt(p, 3, 42.0).valid);
+}
+
 TEST(SimConditions, TheTissueFrameMovesWithTheOrgansNotWithThePort) {
   // The port breathes 3 mm, the organs 1 mm: views are measured against the organs the camera sees.
   Options o = exactWorld();

@@ -35,6 +35,7 @@ struct Backends {
   std::shared_ptr<CameraPort> camera;
   std::shared_ptr<Clock> clock;
   std::shared_ptr<WorldPort> world;
+  std::shared_ptr<VentilatorPort> ventilator;  ///< optional: a ventilator's sync signal (a simulator's)
 };
 
 /// What to build, and what the backends may need to know.

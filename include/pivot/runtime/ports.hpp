@@ -102,6 +102,17 @@ class WallClock final : public Clock {
 /// Seconds on the steady clock (what WallClock::now() returns).
 double wallTime();
 
+/// A ventilator's synchronisation output (optional: Backends::ventilator is null when none is connected).
+/// Feeds the servo's respiratory compensation (docs/method.md §respiratory-compensation). Called from the
+/// control thread at the robot's period: must not block or allocate.
+class VentilatorPort {
+ public:
+  virtual ~VentilatorPort() = default;
+  virtual std::string name() const = 0;
+  /// The latest cycle onset and period on the runtime's Clock. @return false when none has arrived.
+  virtual bool latestSync(servo::VentilatorSync& sync) = 0;
+};
+
 /// What only a simulator knows: evaluation ground truth.
 struct WorldTruth {
   double time_s = 0.0;

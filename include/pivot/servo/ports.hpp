@@ -8,7 +8,9 @@
 #include <Eigen/Core>
 #include <opencv2/core/mat.hpp>
 
+#include <cmath>
 #include <cstdint>
+#include <numbers>
 #include <string>
 
 namespace pivot::servo {
@@ -55,6 +57,24 @@ class CameraSource {
   /// Camera name (for logs).
   virtual std::string name() const = 0;
 };
+
+/// A ventilator's synchronisation output (beyond the paper, docs/method.md §respiratory-compensation): the
+/// start of its latest cycle (inspiration onset) and its cycle period, on the robot's clock. A mechanical
+/// ventilator's cycle is set by its rate; anaesthesia ventilators export the onset as a trigger.
+struct VentilatorSync {
+  double cycle_start_s = 0.0;  ///< onset of the latest cycle
+  double period_s = 0.0;       ///< cycle period (60 / rate)
+  std::uint64_t sequence = 0;  ///< increases by one per new cycle
+  bool valid = false;
+};
+
+/// Phase in [0, 2π) at @p time_s of a ventilator whose cycle started at @p cycle_start_s with period
+/// @p period_s (> 0); also for times before that onset.
+inline double ventilatorPhase(double cycle_start_s, double period_s, double time_s) {
+  const double cycles = (time_s - cycle_start_s) / period_s;
+  const double phase = 2.0 * std::numbers::pi * (cycles - std::floor(cycles));
+  return phase >= 2.0 * std::numbers::pi ? 0.0 : phase;
+}
 
 /// The time base of the control loop: simulated time in the simulator, wall clock on a real robot.
 class Clock {

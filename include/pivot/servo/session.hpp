@@ -21,6 +21,7 @@
 #include <pivot/control/rcm_controller.hpp>
 #include <pivot/control/trocar_follower.hpp>
 #include <pivot/robot/endoscope.hpp>
+#include <pivot/servo/breathing_compensator.hpp>
 #include <pivot/servo/ports.hpp>
 #include <pivot/servo/view_graph.hpp>
 #include <pivot/vision/camera_model.hpp>
@@ -83,6 +84,8 @@ struct Feedback {
   double lambda = 1.0;
   double time_s = 0.0;
   bool rcm_initialised = false;
+  /// The last frame's task error was respiratory-compensated (docs/method.md §respiratory-compensation).
+  bool breathing_compensating = false;
 };
 
 /// Result of a request (capture, execute, twist): accepted, or refused with a reason; a refused request
@@ -156,6 +159,13 @@ struct SessionParams {
   /// velocity) or a new request.
   bool trocar_following = false;
   control::TrocarFollowerParams trocar_follower;  ///< admittance, dead band, limits of the following
+  /// Respiratory compensation (beyond the paper, docs/method.md §respiratory-compensation): on the last view
+  /// of a path, the periodic part of the task error in the ventilator's phase is fitted and removed, so
+  /// that the servo brings the camera to where the view was captured. Needs noteVentilator() and a view
+  /// captured with a ventilator signal; otherwise the paper's servo. Off by default.
+  BreathingCompensationParams breathing_compensation;
+  /// A ventilator signal older than this many periods is stale: no phase, no compensation.
+  double ventilator_timeout_periods = 2.0;
 };
 
 class ServoSession {
@@ -198,6 +208,9 @@ class ServoSession {
   /// Camera-rate work: homography from the live image to the next vertex, task error, filter, convergence.
   /// Equivalent to applyAnalysis(analyseFrame(frame)) after noteFrame(frame).
   void processFrame(const Frame& frame);
+  /// The ventilator's latest synchronisation (VentilatorSync). Frames and captures are given their phase
+  /// from it. Cheap; never allocates.
+  void noteVentilator(const VentilatorSync& sync);
   /// A new frame arrived (camera alive): feeds the FramesLost watchdog. Cheap; never allocates.
   void noteFrame(std::uint64_t sequence, double time_s);
   /// The heavy half: preprocessing, homography to the next vertex, task error. Changes no session state

@@ -34,6 +34,9 @@ struct View {
   vision::ViewFeatures features;  ///< cached for homography estimation (recomputed on load)
   Eigen::VectorXd joint_positions;  ///< q at capture (rad)
   double capture_time_s = 0.0;
+  /// The ventilator's phase at capture (rad, [0, 2π)), when a ventilator signal was connected
+  /// (docs/method.md §respiratory-compensation).
+  std::optional<double> breathing_phase_rad;
   /// Evaluation only (simulator ground truth): camera pose in the world and relative to the phantom's
   /// tissue (runtime::WorldTruth::T_world_tissue: the organs the view shows, which breathe with the patient).
   std::optional<Eigen::Isometry3d> ground_truth_camera_world;

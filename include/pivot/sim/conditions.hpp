@@ -11,6 +11,8 @@
 ///   options.conditions = pivot::sim::loadConditions("ideal");  // or "harsh", or a path to a YAML file
 ///   pivot::sim::applyConditionOverride(options.conditions, "arm.dead_time_s=0.02");
 
+#include <pivot/servo/ports.hpp>
+
 #include <cstdint>
 #include <stdexcept>
 #include <string>
@@ -58,6 +60,9 @@ struct PatientConditions {
   /// Lateral stiffness of the abdominal wall at the port (N/m): the wall force is this × the distance
   /// of the shaft from the port. 0 = no wall model (force 0, no external torque).
   double wall_stiffness_n_per_m = 500.0;
+  /// The ventilator's sync output (simulation::ventilatorSyncAt): σ of the timing error of each cycle's
+  /// onset trigger (s). A trigger sampled at 100–200 Hz by the acquisition is a few ms off.
+  double ventilator_sync_jitter_s = 0.005;
 };
 
 /// The endoscope image as a real camera head delivers it.
@@ -95,6 +100,12 @@ struct Conditions {
   PatientConditions patient;
   ImageConditions image;
 };
+
+/// The ventilator's sync signal at @p time_s: the latest cycle onset reported by then and the period
+/// (60 / breathing_rate_per_min). Cycle n starts where the breathing's phase 2π f t + breathing_phase_rad
+/// crosses 2π n; each onset's timestamp carries a timing error ~ N(0, ventilator_sync_jitter_s²) drawn from
+/// @p seed and n (deterministic). Invalid when the rate is 0. Pure: safe from any thread.
+servo::VentilatorSync ventilatorSyncAt(const PatientConditions& patient, std::uint64_t seed, double time_s);
 
 /// A named condition from models/conditions/NAME.yaml (ideal, realistic, harsh), or a YAML file path
 /// (contains '/' or ends in .yaml). Fields not in the file keep the defaults of this header.

@@ -1,0 +1,84 @@
+#pragma once
+/// @file
+/// Respiratory compensation of the task error from the ventilator's phase (beyond the paper,
+/// docs/method.md §respiratory-compensation).
+///
+/// Near the target view the task error of a frame is, to first order, the sum of two parts: the camera's
+/// pose error, which the servo must remove, and the organs' breathing, which is periodic in the ventilator's
+/// phase φ and zero at the phase φ_v at which the view was captured (the organs were there then). The
+/// compensator fits, per DOF, by exponentially forgotten least squares over the frames of the current goal,
+///
+///     e(t) ≈ b₀ + b₁ (t − t₀)/T + Σ_{k=1..K} a_k cos kφ(t) + c_k sin kφ(t),
+///
+/// (the bias and drift stand for the camera's slow pose error, the harmonics for the breathing), and
+/// returns the periodic part relative to the view's phase, F(φ) − F(φ_v). The servo subtracts it: it then
+/// steers on the camera's pose error alone and brings the camera to where the view was captured instead of
+/// chasing the organs with the loop's lag.
+
+#include <pivot/servo/ports.hpp>  // ventilatorPhase
+
+#include <Eigen/Core>
+
+namespace pivot::servo {
+
+struct BreathingCompensationParams {
+  /// Off: the paper's servo (every frame's error as it is).
+  bool enabled = false;
+  int harmonics = 2;              ///< K, Fourier harmonics of the ventilator phase (1…3)
+  double memory_s = 10.0;         ///< time constant of the fit's exponential forgetting (s)
+  /// The correction is applied once the fit has seen frames over this many ventilator periods.
+  double min_fit_periods = 1.0;
+  /// Final convergence is judged only once the correction has been applied for this many periods (the
+  /// servo needs that long to bring the camera from where the plain servo left it; docs/method.md
+  /// §respiratory-compensation).
+  double settle_periods = 1.0;
+  /// … and only on frames at which the fitted breathing part is small: ‖F(φ) − F(φ_v)‖∞ at most this
+  /// fraction of its peak over the breath (near the capture's phase the image shows the camera's own error;
+  /// elsewhere the organs' displacement can cancel a camera error and fake a match). 1 = every frame.
+  double gate_fraction = 0.2;
+  /// Bound on each component of the correction (task-error units): a fit gone wrong cannot steer far.
+  /// The organs' 2 mm seen from 5 cm give ≈ 0.04 in e_v.
+  double max_correction = 0.1;
+};
+
+class BreathingCompensator {
+ public:
+  using Vector6d = Eigen::Matrix<double, 6, 1>;
+  static constexpr int kMaxRegressors = 8;  ///< 2 + 2 × 3 harmonics
+  /// @throws std::invalid_argument for harmonics outside 1…3, memory_s ≤ 0, min_fit_periods < 0 or
+  ///         max_correction ≤ 0 (checked also when disabled).
+  explicit BreathingCompensator(const BreathingCompensationParams& params = {});
+
+  /// Forgets everything (a new goal or vertex).
+  void reset();
+  /// Adds the task error @p e of a frame captured at @p time_s, ventilator phase @p phase_rad, period
+  /// @p period_s. Frames must come in time order; an older or non-finite sample is ignored. Never allocates.
+  void add(double time_s, double phase_rad, double period_s, const Vector6d& e);
+  /// The fit covers min_fit_periods and is well conditioned.
+  bool ready() const { return ready_; }
+  /// F(φ) − F(φ_ref), each component clamped to ±max_correction; zero when not ready().
+  Vector6d periodic(double phase_rad, double phase_ref_rad) const;
+  /// ready() and ‖F(φ) − F(φ_ref)‖∞ ≤ gate_fraction × its peak over φ (or that peak is below 1e-4: no
+  /// breathing to speak of).
+  bool inGate(double phase_rad, double phase_ref_rad) const;
+  int samples() const { return samples_; }
+
+ private:
+  using Regressor = Eigen::Matrix<double, Eigen::Dynamic, 1, 0, kMaxRegressors, 1>;
+  using Normal = Eigen::Matrix<double, Eigen::Dynamic, Eigen::Dynamic, 0, kMaxRegressors, kMaxRegressors>;
+  using Coefficients = Eigen::Matrix<double, Eigen::Dynamic, 6, 0, kMaxRegressors, 6>;
+  void regressorAt(double tau, double phase_rad, Regressor& out) const;
+  void solve();
+  Vector6d unclamped(double phase_rad, double phase_ref_rad) const;
+
+  BreathingCompensationParams params_;
+  int n_ = 0;  ///< regressors: 2 + 2K
+  Normal A_;
+  Coefficients B_;
+  Coefficients theta_;
+  double t0_ = 0.0, last_t_ = 0.0, period_ = 0.0;
+  int samples_ = 0;
+  bool ready_ = false;
+};
+
+}  // namespace pivot::servo

@@ -1,0 +1,145 @@
+// Respiratory compensation (docs/method.md §respiratory-compensation): the fit separates the breathing's
+// periodic part from the camera's slow error, and the correction is zero at the view's capture phase.
+#include <pivot/servo/breathing_compensator.hpp>
+
+#include <gtest/gtest.h>
+
+#include <cmath>
+#include <numbers>
+#include <random>
+#include <stdexcept>
+
+namespace pivot::servo {
+namespace {
+
+constexpr double kPi = std::numbers::pi;
+using Vector6d = BreathingCompensator::Vector6d;
+
+TEST(VentilatorPhase, WrapsIntoZeroToTwoPiOnBothSidesOfTheOnset) {
+  EXPECT_NEAR(ventilatorPhase(10.0, 5.0, 10.0), 0.0, 1e-12);
+  EXPECT_NEAR(ventilatorPhase(10.0, 5.0, 11.25), 0.5 * kPi, 1e-12);
+  EXPECT_NEAR(ventilatorPhase(10.0, 5.0, 8.75), 1.5 * kPi, 1e-12);   // a frame older than the onset
+  EXPECT_NEAR(ventilatorPhase(10.0, 5.0, 27.5), kPi, 1e-12);         // three cycles later
+  for (double t = -20; t < 20; t += 0.37) {
+    const double p = ventilatorPhase(0.3, 4.0, t);
+    EXPECT_GE(p, 0.0);
+    EXPECT_LT(p, 2 * kPi);
+  }
+}
+
+// The task error of a servo converging slowly (exponential) while the organs breathe (two harmonics), plus
+// noise; seed 5.
+struct Synthetic {
+  double period = 5.0;
+  double phase0 = 0.7;
+  Vector6d bias0 = (Vector6d() << 0.02, -0.01, 0.015, 0.004, -0.003, 0.001).finished();
+  Vector6d a1 = (Vector6d() << 0.004, 0.003, 0.03, 0.008, 0.003, 0.0).finished();
+  Vector6d b2 = (Vector6d() << 0.0, 0.001, 0.006, 0.001, 0.0, 0.0).finished();
+  double phase(double t) const { return std::fmod(2 * kPi * t / period + phase0, 2 * kPi); }
+  Vector6d breathing(double phi) const { return a1 * std::sin(phi) + b2 * std::cos(2 * phi); }
+  Vector6d camera(double t) const { return bias0 * std::exp(-t / 8.0); }
+};
+
+TEST(BreathingCompensator, RemovesThePeriodicPartRelativeToTheCapturePhaseAndKeepsTheCamerasError) {
+  const Synthetic w;
+  BreathingCompensator c;
+  std::mt19937 rng(5);
+  std::normal_distribution<double> noise(0.0, 0.001);
+  const double dt = 1.0 / 15.0;  // analysed frames
+  const double phase_view = 2.1;
+  double t = 0;
+  for (; t < 0.9 * w.period; t += dt) {
+    Vector6d e = w.camera(t) + w.breathing(w.phase(t)) - w.breathing(phase_view);
+    for (int i = 0; i < 6; ++i) e(i) += noise(rng);
+    c.add(t, w.phase(t), w.period, e);
+  }
+  EXPECT_FALSE(c.ready()) << "less than one period seen";
+  EXPECT_TRUE(c.periodic(1.0, phase_view).isZero());
+  double worst = 0, worst_raw = 0;
+  for (; t < 4 * w.period; t += dt) {
+    Vector6d e = w.camera(t) + w.breathing(w.phase(t)) - w.breathing(phase_view);
+    for (int i = 0; i < 6; ++i) e(i) += noise(rng);
+    c.add(t, w.phase(t), w.period, e);
+    if (t < w.period) continue;  // the fit is applied from one period on
+    ASSERT_TRUE(c.ready()) << "t = " << t;
+    const Vector6d corrected = e - c.periodic(w.phase(t), phase_view);
+    worst = std::max(worst, (corrected - w.camera(t)).cwiseAbs().maxCoeff());
+    worst_raw = std::max(worst_raw, (e - w.camera(t)).cwiseAbs().maxCoeff());
+  }
+  EXPECT_GT(worst_raw, 0.03);  // the breathing dominates the raw error (e_vz ±0.03)
+  EXPECT_LT(worst, 0.006) << "the corrected error follows the camera's own error";
+  EXPECT_TRUE(c.periodic(phase_view, phase_view).isZero(1e-15)) << "no correction at the capture phase";
+}
+
+TEST(BreathingCompensator, ClampsTheCorrectionAndIgnoresBadOrOutOfOrderSamples) {
+  BreathingCompensationParams p;
+  p.max_correction = 0.01;
+  BreathingCompensator c(p);
+  const Synthetic w;
+  double t = 0;
+  for (; t < 2 * w.period; t += 0.1) c.add(t, w.phase(t), w.period, 10.0 * w.breathing(w.phase(t)));
+  ASSERT_TRUE(c.ready());
+  EXPECT_LE(c.periodic(0.5 * kPi, 1.5 * kPi).cwiseAbs().maxCoeff(), 0.01 + 1e-15);
+  EXPECT_NEAR(c.periodic(0.5 * kPi, 1.5 * kPi)(2), 0.01, 1e-12);
+  const int n = c.samples();
+  Vector6d bad = Vector6d::Zero();
+  bad(0) = std::nan("");
+  c.add(t + 0.1, 0.3, w.period, bad);
+  c.add(t - 5.0, 0.3, w.period, Vector6d::Zero());   // older than the last
+  c.add(t + 0.2, 0.3, -1.0, Vector6d::Zero());       // no period
+  EXPECT_EQ(c.samples(), n);
+  c.reset();
+  EXPECT_FALSE(c.ready());
+  EXPECT_EQ(c.samples(), 0);
+}
+
+// Final convergence is judged only near the capture's phase, where the organs are where they were at the capture.
+TEST(BreathingCompensator, GateOpensOnlyWhereTheFittedBreathingPartIsSmall) {
+  const double period = 5.0, phase_view = 0.4;
+  BreathingCompensator c;  // gate_fraction 0.2
+  EXPECT_FALSE(c.inGate(phase_view, phase_view)) << "no fit yet";
+  Vector6d shape = Vector6d::Zero();
+  shape(2) = 0.03;  // e_vz: the organs along the optical axis
+  for (double t = 0; t < 2 * period; t += 0.07) {
+    const double phi = std::fmod(2 * kPi * t / period, 2 * kPi);
+    c.add(t, phi, period, shape * (std::sin(phi) - std::sin(phase_view)));
+  }
+  ASSERT_TRUE(c.ready());
+  EXPECT_TRUE(c.inGate(phase_view, phase_view));
+  EXPECT_TRUE(c.inGate(phase_view + 0.05, phase_view));   // 0.03 · 0.046 against a peak of 0.03 · 1.39
+  EXPECT_FALSE(c.inGate(phase_view + 0.5, phase_view));
+  EXPECT_FALSE(c.inGate(0.5 * kPi + 0.2, phase_view));
+  EXPECT_TRUE(c.inGate(kPi - phase_view, phase_view)) << "the other crossing of the same organ position";
+  BreathingCompensationParams all;
+  all.gate_fraction = 1.0;
+  BreathingCompensator open(all);
+  for (double t = 0; t < 2 * period; t += 0.07) {
+    const double phi = std::fmod(2 * kPi * t / period, 2 * kPi);
+    open.add(t, phi, period, shape * std::sin(phi));
+  }
+  EXPECT_TRUE(open.inGate(0.5 * kPi, phase_view));
+  // No breathing in the error: every frame is in the gate.
+  BreathingCompensator still;
+  for (double t = 0; t < 2 * period; t += 0.07) still.add(t, std::fmod(2 * kPi * t / period, 2 * kPi), period, Vector6d::Zero());
+  EXPECT_TRUE(still.inGate(0.5 * kPi, phase_view));
+}
+
+TEST(BreathingCompensator, RefusesInvalidParameters) {
+  BreathingCompensationParams p;
+  p.harmonics = 0;
+  EXPECT_THROW(BreathingCompensator{p}, std::invalid_argument);
+  p.harmonics = 4;
+  EXPECT_THROW(BreathingCompensator{p}, std::invalid_argument);
+  p = {};
+  p.memory_s = 0;
+  EXPECT_THROW(BreathingCompensator{p}, std::invalid_argument);
+  p = {};
+  p.gate_fraction = 0;
+  EXPECT_THROW(BreathingCompensator{p}, std::invalid_argument);
+  p = {};
+  p.max_correction = std::nan("");
+  EXPECT_THROW(BreathingCompensator{p}, std::invalid_argument);
+}
+
+}  // namespace
+}  // namespace pivot::servo
