@@ -98,4 +98,24 @@ class FakeCamera final : public runtime::CameraPort {
   double rate_;
 };
 
+/// A ventilator at a fixed rate whose cycles start at t = onset0 + n · period on the fake clock.
+class FakeVentilator final : public runtime::VentilatorPort {
+ public:
+  FakeVentilator(std::shared_ptr<FakeClock> clock, double period_s, double onset0_s)
+      : clock_(std::move(clock)), period_(period_s), onset0_(onset0_s) {}
+  std::string name() const override { return "fake-ventilator"; }
+  bool latestSync(servo::VentilatorSync& sync) override {
+    const double n = std::floor((clock_->now() - onset0_) / period_);
+    sync = {onset0_ + n * period_, period_, static_cast<std::uint64_t>(n + 1000), true};
+    ++calls_;
+    return true;
+  }
+  int calls() const { return calls_; }
+
+ private:
+  std::shared_ptr<FakeClock> clock_;
+  double period_, onset0_;
+  int calls_ = 0;
+};
+
 }  // namespace pivot::test

@@ -17,11 +17,13 @@ inline vision::CameraModel cameraModel() {
 }
 
 struct Rig {
-  explicit Rig(bool still_robot = false, runtime::RuntimeOptions options = {}) {
+  /// @param ventilator_period_s > 0: a FakeVentilator of that period (cycles from t = 0.3 s) as the ventilator port
+  explicit Rig(bool still_robot = false, runtime::RuntimeOptions options = {}, double ventilator_period_s = 0.0) {
     clock = std::make_shared<test::FakeClock>();
     robot = std::make_shared<test::FakeRobot>(model, clock, still_robot);
     camera = std::make_shared<test::FakeCamera>(test::endoscopeFrame(tex, 480, 0, 0), cameraModel(), clock);
-    runtime::Backends b{robot, camera, clock, nullptr};
+    if (ventilator_period_s > 0) ventilator = std::make_shared<test::FakeVentilator>(clock, ventilator_period_s, 0.3);
+    runtime::Backends b{robot, camera, clock, nullptr, ventilator};
     rt = std::make_unique<runtime::Runtime>(model, robot::tiltEndoscope(), b, servo::SessionParams{}, options);
     rt->start();
   }
@@ -38,6 +40,7 @@ struct Rig {
   std::shared_ptr<test::FakeClock> clock;
   std::shared_ptr<test::FakeRobot> robot;
   std::shared_ptr<test::FakeCamera> camera;
+  std::shared_ptr<test::FakeVentilator> ventilator;
   std::unique_ptr<runtime::Runtime> rt;
 };
 

@@ -31,6 +31,28 @@ TEST(Runtime, TicksOncePerRobotPeriodOnTheClock) {
   EXPECT_EQ(t.robot_link, RobotLink::Ok);
 }
 
+// The optional ventilator port (docs/method.md §respiratory-compensation): the runtime reads it every tick and
+// hands each new cycle to the session, which stamps a captured view with the ventilator's phase at the frame's
+// capture; without the port a view has no phase.
+TEST(Runtime, HandsTheVentilatorsSyncToTheSession) {
+  Rig rig(false, {}, 4.0);
+  rig.rt->runFor(1.3);
+  EXPECT_EQ(rig.ventilator->calls(), 260);  // once per tick
+  ASSERT_TRUE(rig.rt->initialiseRcm());
+  ASSERT_TRUE(rig.rt->capture());
+  const servo::ViewGraph g = rig.rt->session().graphSnapshot();
+  ASSERT_EQ(g.numViews(), 1);
+  ASSERT_TRUE(g.view(0).breathing_phase_rad.has_value());
+  EXPECT_NEAR(*g.view(0).breathing_phase_rad, servo::ventilatorPhase(0.3, 4.0, g.view(0).capture_time_s), 1e-12);
+  EXPECT_GT(*g.view(0).breathing_phase_rad, 0.0);
+
+  Rig none;
+  none.rt->runFor(0.1);
+  ASSERT_TRUE(none.rt->initialiseRcm());
+  ASSERT_TRUE(none.rt->capture());
+  EXPECT_FALSE(none.rt->session().graphSnapshot().view(0).breathing_phase_rad.has_value());
+}
+
 TEST(Runtime, RobotWatchdogHoldsAfterThreePeriodsAndFaultsRobotLostAtHalfASecond) {
   Rig rig;
   rig.rt->runFor(0.05);
@@ -115,7 +137,7 @@ TEST(Runtime, ControlTickAllocatesNothingOver10000TicksOfAServo) {
   // telemetry, recorder — while the worker analyses frames on its own thread.
   runtime::RuntimeOptions options;
   options.vision_latency_s = 0.2;  // keeps the test short; the worker's cost is not on the control path
-  Rig rig(/*still_robot=*/true, options);
+  Rig rig(/*still_robot=*/true, options, /*ventilator_period_s=*/4.0);  // the ventilator port on the path too
   rig.startServo(12.0, 0.0);
   rig.rt->runFor(0.5);  // warm-up: first results, telemetry path capacity
   ASSERT_EQ(rig.rt->telemetry().session.state, SessionState::Servoing);

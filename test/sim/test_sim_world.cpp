@@ -3,6 +3,7 @@
 // instruments, the texture seed. The conditions' effects: test_sim_conditions.cpp.
 #include <pivot/robot/endoscope.hpp>
 #include <pivot/robot/kinematics.hpp>
+#include <pivot/sim/backend.hpp>
 #include <pivot/sim/simulation.hpp>
 
 #include <gtest/gtest.h>
@@ -196,6 +197,24 @@ TEST(SimWorld, WorldIsBuiltFromTheUrdfWithOnlyTheSelectedScope) {
   EXPECT_NE(tilt.mjcf().find("storz_tilt_endoscope_link_cm_optical"), std::string::npos);
   EXPECT_EQ(tilt.mjcf().find("\"storz_endoscope_link_1\""), std::string::npos);
   EXPECT_NE(tilt.mjcf().find("name=\"lbr_A4\" type=\"hinge\" axis=\"0 -1 0\""), std::string::npos);
+}
+
+// The simulator's backends include the patient's ventilator (docs/method.md §respiratory-compensation): its
+// sync is the conditions' (sim::ventilatorSyncAt) on the backends' clock, for both time bases' factory path.
+TEST(SimWorld, BackendsCarryTheVentilatorOfTheConditions) {
+  BackendOptions o;
+  o.sim = fastOptions();
+  o.sim.conditions.patient.breathing_phase_rad = 0.4;
+  o.sim.conditions.seed = 9;
+  runtime::Backends b = makeBackends(o);
+  ASSERT_TRUE(b.ventilator);
+  b.clock->sleepUntil(7.3);
+  servo::VentilatorSync sync;
+  ASSERT_TRUE(b.ventilator->latestSync(sync));
+  const servo::VentilatorSync expected = ventilatorSyncAt(o.sim.conditions.patient, 9, b.clock->now());
+  EXPECT_EQ(sync.cycle_start_s, expected.cycle_start_s);
+  EXPECT_EQ(sync.period_s, 5.0);
+  EXPECT_LE(sync.cycle_start_s, b.clock->now());
 }
 
 }  // namespace
