@@ -498,7 +498,11 @@ void ServoSession::applyAnalysis(const FrameAnalysis& a) {
       }
       settled = s.compensating && a.time_s - s.compensating_since >=
                                       s.params.breathing_compensation.settle_periods * s.ventilator.period_s;
-      gated_out = settled && !s.compensator.inGate(*phase, *view.breathing_phase_rad);
+      const BreathingCompensationParams& bc = s.params.breathing_compensation;
+      const bool gate_timed_out =
+          bc.gate_timeout_periods > 0 &&
+          a.time_s - s.compensating_since >= (bc.settle_periods + bc.gate_timeout_periods) * s.ventilator.period_s;
+      gated_out = settled && !gate_timed_out && !s.compensator.inGate(*phase, *view.breathing_phase_rad);
     }
   }
   s.filter.push(e);

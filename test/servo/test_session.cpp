@@ -390,6 +390,7 @@ struct BreathingRig {
   Rig r;
   VentilatorSync sync{0.0, kPeriod, 1, true};
   bool ventilator_on = true;
+  double offset_px = 0.0;  ///< a camera error the servo cannot remove (the synthetic image does not follow the arm)
   explicit BreathingRig(const SessionParams& p) : r(p) {}
   double phase() const { return ventilatorPhase(0.0, kPeriod, r.t); }
   void advanceTo(double t) {
@@ -408,7 +409,7 @@ struct BreathingRig {
     double worst = 0.0;
     while (r.t < until_s) {
       advanceTo(r.t + kFrameDt);
-      r.session.processFrame(r.frame(0, kAmplitudePx * (std::sin(phase()) - std::sin(kPhaseView))));
+      r.session.processFrame(r.frame(0, offset_px + kAmplitudePx * (std::sin(phase()) - std::sin(kPhaseView))));
       const Feedback f = r.session.feedback();
       if (f.state == SessionState::Converged) return {r.t, worst};
       EXPECT_EQ(f.state, SessionState::Servoing);
@@ -461,6 +462,23 @@ TEST(ServoSessionBreathing, CompensationRemovesTheBreathingAndConvergesOnlyNearT
   ASSERT_NO_FATAL_FAILURE(never.captureAndExecute());
   const double e_vy_plain = never.servo(t_converged).second;
   EXPECT_GT(e_vy_plain, 3.0 * e_vy_compensated) << "plain " << e_vy_plain << ", compensated " << e_vy_compensated;
+}
+
+// The view at the capture's phase stays 3 px off (inside the gate at least 1.9 px), while elsewhere in the breath
+// the organs' displacement cancels it: the gate never confirms, and after gate_timeout_periods the paper's
+// criterion on every frame ends the servo.
+TEST(ServoSessionBreathing, AGateThatNeverConfirmsFallsBackToEveryFrameAfterItsTimeout) {
+  BreathingRig rig(compensated(true));
+  rig.offset_px = 3.0;
+  ASSERT_NO_FATAL_FAILURE(rig.captureAndExecute());
+  const double t_start = rig.r.t;
+  const double t_converged = rig.servo(40.0).first;
+  const BreathingCompensationParams& bc = rig.r.session.params().breathing_compensation;
+  ASSERT_GE(t_converged, 0.0);
+  EXPECT_GE(t_converged - t_start, (bc.min_fit_periods + bc.settle_periods + bc.gate_timeout_periods) * BreathingRig::kPeriod - 0.2);
+  EXPECT_LT(t_converged - t_start, (bc.min_fit_periods + bc.settle_periods + bc.gate_timeout_periods + 1) * BreathingRig::kPeriod);
+  // Converged where the breathing cancels the offset, far from the capture's phase.
+  EXPECT_LT(std::abs(rig.offset_px + BreathingRig::kAmplitudePx * (std::sin(rig.phase()) - std::sin(BreathingRig::kPhaseView))), 1.5);
 }
 
 TEST(ServoSessionBreathing, WithoutAVentilatorSignalTheServoIsThePapers) {

@@ -36,6 +36,11 @@ struct BreathingCompensationParams {
   /// fraction of its peak over the breath (near the capture's phase the image shows the camera's own error;
   /// elsewhere the organs' displacement can cancel a camera error and fake a match). 1 = every frame.
   double gate_fraction = 0.2;
+  /// If the gate has not confirmed convergence this many periods after settling, every frame is judged
+  /// again (the paper's criterion, the compensation still on): the view at the capture's phase may stay above
+  /// the threshold when the camera cannot reach the capture's pose exactly (e.g. the RCM target a fraction of
+  /// a millimetre off the port), and a servo that never ends helps no one. 0 = never.
+  double gate_timeout_periods = 3.0;
   /// Bound on each component of the correction (task-error units): a fit gone wrong cannot steer far.
   /// The organs' 2 mm seen from 5 cm give ≈ 0.04 in e_v.
   double max_correction = 0.1;
