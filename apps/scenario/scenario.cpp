@@ -148,7 +148,7 @@ class Runner {
     const bool breathing = c.patient.breathing_rate_per_min > 0 &&
                            (c.patient.port_amplitude_m > 0 || c.patient.organ_amplitude_m > 0);
     breath_period_s_ = breathing ? 60.0 / c.patient.breathing_rate_per_min : 0.0;
-    breathing_phase0_rad_ = c.patient.breathing_phase_rad;
+    patient_ = c.patient;
   }
 
   Metrics run() {
@@ -471,19 +471,17 @@ class Runner {
     return out;
   }
 
-  // docs/method.md §periodic-convergence: after convergence the arm holds still for one breathing period
-  // while the MPD of the live frames to the target view is measured (preprocessing and tracking as the
-  // session's, one analysis per vision latency as the servo's). @return the MPD of each frame with a valid
-  // homography.
   // The breathing's phase at @p time_s (ground truth, the simulator's), in [0, 2π).
   double breathingPhase(double time_s) const {
-    const double theta = 2.0 * std::numbers::pi * time_s / breath_period_s_ + breathing_phase0_rad_;
+    const double theta = sim::breathingAngle(patient_, time_s);
     return theta - 2.0 * std::numbers::pi * std::floor(theta / (2.0 * std::numbers::pi));
   }
 
-  // Holds one breath after convergence: the MPD of every analysed frame, and in @p tip_deviation_phase_mm the
-  // tip deviation where the breathing passes the phase of the goal's capture (linear between the two control
-  // samples around it; −1 if the breath did not pass it).
+  // docs/method.md §periodic-convergence: after convergence the arm holds still for one breathing period
+  // while the MPD of the live frames to the target view is measured (preprocessing and tracking as the
+  // session's, one analysis per vision latency as the servo's). @return the MPD of each frame with a valid
+  // homography. In @p tip_deviation_phase_mm: the tip deviation where the breathing passes the phase of the
+  // goal's capture (linear between the two control samples around it; −1 if the breath did not pass it).
   std::vector<double> mpdOverOneBreath(const servo::View& goal, double& tip_deviation_phase_mm) {
     tip_deviation_phase_mm = -1;
     const double capture_phase = breathingPhase(goal.capture_time_s);
@@ -532,7 +530,7 @@ class Runner {
   runtime::WorldPort& world_;
   std::mt19937_64 jitter_rng_;
   double breath_period_s_ = 0;
-  double breathing_phase0_rad_ = 0;
+  sim::PatientConditions patient_;  ///< the world's breathing (for its phase: ground truth)
   std::vector<Sample> samples_;
   std::vector<double> switch_times_;
   std::vector<std::pair<std::string, cv::Mat>> snapshots_;

@@ -50,7 +50,6 @@ void BreathingCompensator::add(double time_s, double phase_rad, double period_s,
   if (samples_ == 0) t0_ = time_s;
   const double forget = samples_ == 0 ? 1.0 : std::exp(-(time_s - last_t_) / params_.memory_s);
   last_t_ = time_s;
-  period_ = period_s;
   Regressor x;
   regressorAt((time_s - t0_) / period_s, phase_rad, x);
   A_ = forget * A_ + x * x.transpose();

@@ -486,7 +486,8 @@ void ServoSession::applyAnalysis(const FrameAnalysis& a) {
   s.compensating = false;
   bool settled = true;  // final convergence may be judged (always without compensation) …
   bool gated_out = false;  // … but not on this frame, which is outside the compensation's gate
-  if (last && s.params.breathing_compensation.enabled) {
+  const BreathingCompensationParams& bc = s.params.breathing_compensation;
+  if (last && bc.enabled) {
     const View& view = s.graph.view(s.path[static_cast<std::size_t>(s.path_index)]);
     const std::optional<double> phase = s.phaseAt(a.time_s);
     if (phase && view.breathing_phase_rad) {
@@ -496,12 +497,11 @@ void ServoSession::applyAnalysis(const FrameAnalysis& a) {
         s.compensating = true;
         if (s.compensating_since < 0) s.compensating_since = a.time_s;
       }
-      settled = s.compensating && a.time_s - s.compensating_since >=
-                                      s.params.breathing_compensation.settle_periods * s.ventilator.period_s;
-      const BreathingCompensationParams& bc = s.params.breathing_compensation;
+      const double periods_compensated =
+          s.compensating ? (a.time_s - s.compensating_since) / s.ventilator.period_s : 0.0;
+      settled = s.compensating && periods_compensated >= bc.settle_periods;
       const bool gate_timed_out =
-          bc.gate_timeout_periods > 0 &&
-          a.time_s - s.compensating_since >= (bc.settle_periods + bc.gate_timeout_periods) * s.ventilator.period_s;
+          bc.gate_timeout_periods > 0 && periods_compensated >= bc.settle_periods + bc.gate_timeout_periods;
       gated_out = settled && !gate_timed_out && !s.compensator.inGate(*phase, *view.breathing_phase_rad);
     }
   }

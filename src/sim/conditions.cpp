@@ -250,6 +250,10 @@ std::vector<std::string> conditionNames() {
   return names;
 }
 
+double breathingAngle(const PatientConditions& patient, double time_s) {
+  return 2.0 * std::numbers::pi * patient.breathing_rate_per_min / 60.0 * time_s + patient.breathing_phase_rad;
+}
+
 servo::VentilatorSync ventilatorSyncAt(const PatientConditions& patient, std::uint64_t seed, double time_s) {
   servo::VentilatorSync sync;
   const double f = patient.breathing_rate_per_min / 60.0;

@@ -445,7 +445,7 @@ struct Simulation::Impl {
   double breathAt(double t) const {
     const PatientConditions& p = cond.patient;
     if (p.port_amplitude_m == 0.0 && p.organ_amplitude_m == 0.0) return 0.0;
-    return std::sin(2.0 * std::numbers::pi * p.breathing_rate_per_min / 60.0 * t + p.breathing_phase_rad);
+    return std::sin(breathingAngle(p, t));
   }
   Eigen::Vector3d portAt(double breath) const {
     return p_port_rest + cond.patient.port_amplitude_m * breath * Eigen::Vector3d::UnitZ();

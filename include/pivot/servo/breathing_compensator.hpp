@@ -50,8 +50,9 @@ class BreathingCompensator {
  public:
   using Vector6d = Eigen::Matrix<double, 6, 1>;
   static constexpr int kMaxRegressors = 8;  ///< 2 + 2 × 3 harmonics
-  /// @throws std::invalid_argument for harmonics outside 1…3, memory_s ≤ 0, min_fit_periods < 0 or
-  ///         max_correction ≤ 0 (checked also when disabled).
+  /// @throws std::invalid_argument for harmonics outside 1…3, memory_s ≤ 0, min_fit_periods < 0,
+  ///         settle_periods < 0, gate_fraction outside (0, 1], gate_timeout_periods < 0 or max_correction ≤ 0
+  ///         (checked also when disabled).
   explicit BreathingCompensator(const BreathingCompensationParams& params = {});
 
   /// Forgets everything (a new goal or vertex).
@@ -81,7 +82,7 @@ class BreathingCompensator {
   Normal A_;
   Coefficients B_;
   Coefficients theta_;
-  double t0_ = 0.0, last_t_ = 0.0, period_ = 0.0;
+  double t0_ = 0.0, last_t_ = 0.0;
   int samples_ = 0;
   bool ready_ = false;
 };

@@ -101,6 +101,10 @@ struct Conditions {
   ImageConditions image;
 };
 
+/// The breathing's angle at @p time_s: 2π f t + breathing_phase_rad (rad, not wrapped; f = rate / 60). The port
+/// and the organs move as its sine.
+double breathingAngle(const PatientConditions& patient, double time_s);
+
 /// The ventilator's sync signal at @p time_s: the latest cycle onset reported by then and the period
 /// (60 / breathing_rate_per_min). Cycle n starts where the breathing's phase 2π f t + breathing_phase_rad
 /// crosses 2π n; each onset's timestamp carries a timing error ~ N(0, ventilator_sync_jitter_s²) drawn from
