@@ -521,7 +521,9 @@ void ServoSession::applyAnalysis(const FrameAnalysis& a) {
     return;
   }
   if (gated_out) return;  // neither confirms nor breaks the run of confirming frames
-  if (settled && a.mpd_px < s.params.mpd_final_px) {
+  // While compensating, the stricter of the two thresholds (BreathingCompensationParams::mpd_final_px).
+  const double mpd_final_px = s.compensating ? std::min(s.params.mpd_final_px, bc.mpd_final_px) : s.params.mpd_final_px;
+  if (settled && a.mpd_px < mpd_final_px) {
     ++s.confirm_count;
     s.confirm_mpd.add(a.mpd_px);
     s.confirm_paper_mpd.add(a.paper_mpd_px);

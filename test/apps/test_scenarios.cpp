@@ -123,6 +123,8 @@ TEST(Scenario, RealisticWorldAnyToAnyTrocarFollowingAndBreathingCompensation) {
   EXPECT_LT(compensated.tip_deviation_phase_mm, 0.5);
   EXPECT_LT(compensated.tip_deviation_phase_mm, 0.5 * following.tip_deviation_phase_mm);
   EXPECT_LT(compensated.tip_deviation_mm, following.tip_deviation_mm);
+  // … and to the compensation's stricter final threshold (BreathingCompensationParams::mpd_final_px, 1.0 px).
+  EXPECT_LT(compensated.final_mpd_mean_px, 1.0);
   // With the fixed RCM the model sees almost no deviation while the truth is off by the breathing.
   EXPECT_LT(fixed.rcm_mean_mm, 0.5 * fixed.rcm_true_mean_mm);
   EXPECT_FALSE(fixed.trocar_following);

@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <limits>
 #include <numbers>
 #include <random>
 #include <stdexcept>
@@ -138,6 +139,11 @@ TEST(BreathingCompensator, RefusesInvalidParameters) {
   EXPECT_THROW(BreathingCompensator{p}, std::invalid_argument);
   p = {};
   p.max_correction = std::nan("");
+  EXPECT_THROW(BreathingCompensator{p}, std::invalid_argument);
+  p = {};
+  p.mpd_final_px = 0;
+  EXPECT_THROW(BreathingCompensator{p}, std::invalid_argument);
+  p.mpd_final_px = std::numeric_limits<double>::infinity();
   EXPECT_THROW(BreathingCompensator{p}, std::invalid_argument);
 }
 

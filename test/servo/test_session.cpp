@@ -391,6 +391,7 @@ struct BreathingRig {
   VentilatorSync sync{0.0, kPeriod, 1, true};
   bool ventilator_on = true;
   double offset_px = 0.0;  ///< a camera error the servo cannot remove (the synthetic image does not follow the arm)
+  double offset_x_px = 0.0;  ///< the same, across the breathing's image motion
   explicit BreathingRig(const SessionParams& p) : r(p) {}
   double phase() const { return ventilatorPhase(0.0, kPeriod, r.t); }
   void advanceTo(double t) {
@@ -409,7 +410,7 @@ struct BreathingRig {
     double worst = 0.0;
     while (r.t < until_s) {
       advanceTo(r.t + kFrameDt);
-      r.session.processFrame(r.frame(0, offset_px + kAmplitudePx * (std::sin(phase()) - std::sin(kPhaseView))));
+      r.session.processFrame(r.frame(offset_x_px, offset_px + kAmplitudePx * (std::sin(phase()) - std::sin(kPhaseView))));
       const Feedback f = r.session.feedback();
       if (f.state == SessionState::Converged) return {r.t, worst};
       EXPECT_EQ(f.state, SessionState::Servoing);
@@ -477,8 +478,43 @@ TEST(ServoSessionBreathing, AGateThatNeverConfirmsFallsBackToEveryFrameAfterItsT
   ASSERT_GE(t_converged, 0.0);
   EXPECT_GE(t_converged - t_start, (bc.min_fit_periods + bc.settle_periods + bc.gate_timeout_periods) * BreathingRig::kPeriod - 0.2);
   EXPECT_LT(t_converged - t_start, (bc.min_fit_periods + bc.settle_periods + bc.gate_timeout_periods + 1) * BreathingRig::kPeriod);
-  // Converged where the breathing cancels the offset, far from the capture's phase.
-  EXPECT_LT(std::abs(rig.offset_px + BreathingRig::kAmplitudePx * (std::sin(rig.phase()) - std::sin(BreathingRig::kPhaseView))), 1.5);
+  // Converged where the breathing cancels the offset, far from the capture's phase, to the compensated threshold.
+  EXPECT_LT(std::abs(rig.offset_px + BreathingRig::kAmplitudePx * (std::sin(rig.phase()) - std::sin(BreathingRig::kPhaseView))),
+            bc.mpd_final_px);
+  EXPECT_LT(rig.r.session.finalMpd().first, bc.mpd_final_px);
+}
+
+// While compensating, final convergence needs BreathingCompensationParams::mpd_final_px (1.0 px), stricter than the
+// paper's 1.5 px; the session's own threshold counts when it is the stricter. The view is 1.25 px off across the
+// breathing's image motion, so no phase of the breath brings the MPD below 1.25 px.
+TEST(ServoSessionBreathing, CompensatedConvergenceNeedsTheStricterThreshold) {
+  SessionParams loose = compensated(true);
+  loose.breathing_compensation.mpd_final_px = loose.mpd_final_px;
+  BreathingRig at_paper(loose);
+  at_paper.offset_x_px = 1.25;
+  ASSERT_NO_FATAL_FAILURE(at_paper.captureAndExecute());
+  const double t_start = at_paper.r.t;
+  const BreathingCompensationParams& bc = at_paper.r.session.params().breathing_compensation;
+  const double t_timeout = t_start + (bc.min_fit_periods + bc.settle_periods + bc.gate_timeout_periods) * BreathingRig::kPeriod;
+  const double t_loose = at_paper.servo(40.0).first;
+  ASSERT_GE(t_loose, 0.0) << "1.25 px passes 1.5 px";
+  EXPECT_LT(t_loose, t_timeout) << "in the gate";
+  EXPECT_GT(at_paper.r.session.finalMpd().first, 1.2);
+  EXPECT_LT(at_paper.r.session.finalMpd().first, 1.5);
+
+  BreathingRig strict(compensated(true));
+  ASSERT_DOUBLE_EQ(strict.r.session.params().breathing_compensation.mpd_final_px, 1.0);
+  strict.offset_x_px = 1.25;
+  ASSERT_NO_FATAL_FAILURE(strict.captureAndExecute());
+  EXPECT_LT(strict.servo(t_timeout + BreathingRig::kPeriod).first, 0.0) << "1.25 px never passes 1.0 px";
+  EXPECT_TRUE(strict.r.session.feedback().breathing_compensating);
+
+  SessionParams session_stricter = loose;
+  session_stricter.mpd_final_px = 1.2;  // the compensation's 1.5 px is the looser here
+  BreathingRig stricter(session_stricter);
+  stricter.offset_x_px = 1.25;
+  ASSERT_NO_FATAL_FAILURE(stricter.captureAndExecute());
+  EXPECT_LT(stricter.servo(t_timeout + BreathingRig::kPeriod).first, 0.0) << "1.25 px never passes 1.2 px";
 }
 
 TEST(ServoSessionBreathing, WithoutAVentilatorSignalTheServoIsThePapers) {

@@ -44,6 +44,11 @@ struct BreathingCompensationParams {
   /// Bound on each component of the correction (task-error units): a fit gone wrong cannot steer far.
   /// The organs' 2 mm seen from 5 cm give ≈ 0.04 in e_v.
   double max_correction = 0.1;
+  /// Final convergence threshold on the servo's MPD while the compensation is applied (px; the stricter of this
+  /// and SessionParams::mpd_final_px counts). The paper's 1.5 px is where a servo that chases the breathing can
+  /// stop; with the breathing removed and convergence judged at the capture's phase the view matches closer
+  /// (realistic world, seeds 1, 2 and 10: final MPD 0.46–0.90 px, docs/method.md §respiratory-compensation).
+  double mpd_final_px = 1.0;
 };
 
 class BreathingCompensator {
@@ -51,8 +56,8 @@ class BreathingCompensator {
   using Vector6d = Eigen::Matrix<double, 6, 1>;
   static constexpr int kMaxRegressors = 8;  ///< 2 + 2 × 3 harmonics
   /// @throws std::invalid_argument for harmonics outside 1…3, memory_s ≤ 0, min_fit_periods < 0,
-  ///         settle_periods < 0, gate_fraction outside (0, 1], gate_timeout_periods < 0 or max_correction ≤ 0
-  ///         (checked also when disabled).
+  ///         settle_periods < 0, gate_fraction outside (0, 1], gate_timeout_periods < 0, max_correction ≤ 0 or
+  ///         mpd_final_px ≤ 0 (checked also when disabled).
   explicit BreathingCompensator(const BreathingCompensationParams& params = {});
 
   /// Forgets everything (a new goal or vertex).
