@@ -30,6 +30,14 @@ namespace pivot::apps {
 /// The default image size limit of every command that reads images (--max-pixels raises it).
 inline constexpr double kDefaultMaxPixels = 50e6;
 
+/// The help of the servo's options beyond the paper, shared by `pivot scenario` and `pivot gui`.
+inline constexpr const char* kTrocarFollowingHelp =
+    "the RCM target follows the patient's port from the measured external torques (beyond the paper; default off: "
+    "the paper's fixed RCM)";
+inline constexpr const char* kBreathingCompensationHelp =
+    "remove the breathing's periodic part from the task error using the ventilator's sync signal (beyond the paper, "
+    "docs/method.md §respiratory-compensation; default off)";
+
 /// A CLI11 check: a finite number in [lo, hi]. CLI::Range lets NaN through (every comparison with NaN is
 /// false); this does not. CLI11 prefixes the message with the option's name.
 inline CLI::Validator finiteIn(double lo, double hi) {

@@ -26,6 +26,8 @@ struct GuiOptions {
   std::string scope = "tilt";
   double duration_s = 0.0;
   std::string conditions = "realistic";
+  bool trocar_following = false;
+  bool breathing_compensation = false;
 };
 
 int runGui(const GuiOptions& options) {
@@ -44,6 +46,8 @@ int runGui(const GuiOptions& options) {
   live_options.scope = options.scope;
   live_options.graph_dir = options.graph_dir;
   live_options.backend_options["conditions"] = options.conditions;
+  live_options.session.trocar_following = options.trocar_following;
+  live_options.session.breathing_compensation.enabled = options.breathing_compensation;
   gui::LiveSystem system(live_options);
   gui::GuiServer server(system, server_options);
   server.listen();  // a port in use is an error before anything moves (no SO_REUSEPORT)
@@ -86,6 +90,8 @@ const Command gui_command{
       app.add_option("--scope", options->scope, "endoscope on the flange")->check(CLI::IsMember({"tilt", "straight"}));
       app.add_option("--conditions", options->conditions, "the simulated world: ideal, realistic (default), harsh, or a conditions YAML file")
           ->capture_default_str();
+      app.add_flag("--trocar-following", options->trocar_following, kTrocarFollowingHelp);
+      app.add_flag("--breathing-compensation", options->breathing_compensation, kBreathingCompensationHelp);
       app.add_option("--duration", options->duration_s, "stop after this many seconds (0 = until Ctrl-C)")
           ->check(finiteIn(0.0, 1e7));
       return [options] { return runGui(*options); };

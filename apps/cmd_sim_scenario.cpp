@@ -104,12 +104,8 @@ const Command scenario_command{
       app.add_option("--view-jitter", o->view_jitter, "relative jitter of the scripted teleoperation that places the views (0 = none)")
           ->check(finiteIn(0.0, 0.5))
           ->capture_default_str();
-      app.add_flag("--trocar-following", o->trocar_following,
-                   "the RCM target follows the patient's port from the measured external torques (beyond the paper; "
-                   "default off: the paper's fixed RCM)");
-      app.add_flag("--breathing-compensation", o->breathing_compensation,
-                   "remove the breathing's periodic part from the task error using the ventilator's sync signal "
-                   "(beyond the paper, docs/method.md §respiratory-compensation; default off)");
+      app.add_flag("--trocar-following", o->trocar_following, kTrocarFollowingHelp);
+      app.add_flag("--breathing-compensation", o->breathing_compensation, kBreathingCompensationHelp);
       app.add_option("--mpd-final", o->mpd_final_px,
                      "final convergence: the servo's MPD below this on 5 consecutive frames (px; the paper's 1.5, at most the "
                      "intermediate vertices' 5; docs/method.md §D20)")

@@ -417,6 +417,22 @@ function pushSample(s) {
   plots.task.setData([series.t, series.ev, series.ew]);
 }
 
+// The servo's options beyond the paper, as the server runs them (none: the paper's servo, nothing shown).
+function renderServoOptions(s) {
+  const o = s.servo_options || {};
+  const parts = [];
+  if (o.trocar_following) parts.push('trocar following');
+  if (o.breathing_compensation) {
+    let state = '';
+    if (!s.ventilator) state = ' (no ventilator)';
+    else if (o.breathing_compensating) state = ' (active)';
+    parts.push(`breathing compensation${state}`);
+  }
+  const el = $('servo-options');
+  el.textContent = parts.join(' · ');
+  el.hidden = parts.length === 0;
+}
+
 // ---------------------------------------------------------------------------------------------------------
 // State polling (10 Hz). Also keeps this page's control lease alive.
 const STATE_TEXT = {
@@ -443,6 +459,7 @@ async function poll() {
   $('qd').textContent = s.velocity.qd_norm.toFixed(3);
   $('velocity').classList.toggle('moving', s.velocity.moving);
   $('fps').textContent = `${s.camera.fps.toFixed(0)} frames/s`;
+  renderServoOptions(s);
   const holder = s.control.held && !s.control.you;
   if (controlling !== s.control.you) { controlling = s.control.you; }
   renderControl(holder);

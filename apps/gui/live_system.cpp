@@ -247,6 +247,17 @@ json LiveSystem::state() {
                  {"vision_latency_s", t.vision_latency_s},
                  {"frames_dropped", t.frames_dropped},
                  {"paced_by_vision", options_.pace_by_vision}};
+  // The servo's options beyond the paper (pivot gui --trocar-following / --breathing-compensation) and whether
+  // the breathing compensation is being applied now (docs/method.md §respiratory-compensation).
+  const servo::SessionParams& params = runtime_->session().params();
+  s["servo_options"] = {{"trocar_following", params.trocar_following},
+                        {"breathing_compensation", params.breathing_compensation.enabled},
+                        {"breathing_compensating", fb.breathing_compensating}};
+  if (runtime::VentilatorPort* ventilator = runtime_->backends().ventilator.get()) {
+    s["ventilator"] = {{"backend", ventilator->name()}};
+  } else {
+    s["ventilator"] = nullptr;
+  }
   if (runtime::WorldPort* world = runtime_->backends().world.get()) {
     const runtime::WorldTruth truth = world->truth();
     const Eigen::Isometry3d T_phantom_camera = truth.T_world_phantom.inverse() * truth.T_world_camera;

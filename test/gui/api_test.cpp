@@ -110,6 +110,9 @@ TEST_F(ApiTest, StartsAtTheTrocarWithImages) {
   const json s = live->waitFor([](const json& s) { return s["camera"]["fps"].get<double>() > 0; });
   EXPECT_TRUE(s["rcm_initialised"]);
   EXPECT_EQ(s["state"], "idle");
+  // The paper's servo by default; the simulator brings its ventilator.
+  EXPECT_EQ(s["servo_options"], json({{"trocar_following", false}, {"breathing_compensation", false}, {"breathing_compensating", false}}));
+  EXPECT_EQ(s["ventilator"]["backend"], "sim:ventilator");
   EXPECT_GT(s["camera"]["fps"].get<double>(), 0.0);
   auto frame = live->client->get("/api/frame/endoscope.jpg");
   ASSERT_TRUE(frame);
@@ -222,6 +225,19 @@ TEST_F(ApiTest, StopAlwaysWorksAndZeroesVelocity) {
   const json s = live->waitFor([](const json& s) { return s["velocity"]["qd_norm"].get<double>() == 0.0 && s["state"] == "idle"; }, 5.0);
   EXPECT_EQ(s["velocity"]["qd_norm"].get<double>(), 0.0);
   EXPECT_EQ(s["state"], "idle");
+}
+
+// pivot gui --trocar-following --breathing-compensation: the session runs with them and the state says so.
+TEST(ApiOptionsTest, TheServosOptionsBeyondThePaperAreReported) {
+  servo::SessionParams params;
+  params.trocar_following = true;
+  params.breathing_compensation.enabled = true;
+  Live live(params);
+  const json s = live.waitFor([](const json& s) { return s["camera"]["fps"].get<double>() > 0; });
+  EXPECT_TRUE(s["servo_options"]["trocar_following"]);
+  EXPECT_TRUE(s["servo_options"]["breathing_compensation"]);
+  EXPECT_FALSE(s["servo_options"]["breathing_compensating"]) << "only while servoing to the last view";
+  EXPECT_EQ(s["ventilator"]["backend"], "sim:ventilator");
 }
 
 TEST(ApiFaultTest, ExecuteWhileAFaultIsActiveIsRefused) {

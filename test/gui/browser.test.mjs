@@ -100,6 +100,8 @@ try {
   await page.click('#token-form button[type=submit]');
   await page.locator('#control-text', { hasText: /^controlling$/ }).waitFor({ timeout: 10000 });
   await page.locator('#state[data-state="idle"]').waitFor({ timeout: 10000 });
+  // The paper's servo: no options beyond it to show (the state has polled: the page is idle).
+  assert.equal(await page.locator('#servo-options').isHidden(), true);
   step('page loaded, token accepted, controlling');
 
   // ---- the live image updates ----------------------------------------------------------------------------
