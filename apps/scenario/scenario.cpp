@@ -267,7 +267,7 @@ class Runner {
     m.simulated_time_s = runtime_.clock().now();
     if (outcome.timed_out) {
       m.failure = "no convergence within " + fmt(options_.servo_timeout_s) + " s (stopped; MPD " + fmt(outcome.last_mpd_px) +
-                  " px, final convergence needs < " + fmt(runtime_.session().params().mpd_final_px) + " px on " +
+                  " px, final convergence needs < " + fmt(runtime_.session().feedback().mpd_final_px) + " px on " +
                   std::to_string(runtime_.session().params().final_confirm_frames) + " frames)";
     } else if (outcome.state != SessionState::Converged) {
       m.failure = std::string("servo ended ") + servo::toString(outcome.state) +

@@ -143,6 +143,7 @@ struct ServoSession::Impl {
   BreathingCompensator compensator;
   VentilatorSync ventilator;
   bool compensating = false;  ///< the last frame's error was compensated
+  double final_threshold_px = 0.0;  ///< the final convergence threshold applied to the last frame (Feedback)
   double compensating_since = -1.0;  ///< capture time of the first compensated frame of this goal
   robot::KinematicsData kin;
   robot::LinkId link_i, link_optical;
@@ -486,6 +487,7 @@ void ServoSession::applyAnalysis(const FrameAnalysis& a) {
   s.compensating = false;
   bool settled = true;  // final convergence may be judged (always without compensation) …
   bool gated_out = false;  // … but not on this frame, which is outside the compensation's gate
+  bool gate_timed_out = false;  // the gate has not confirmed in time: the paper's criterion on every frame
   const BreathingCompensationParams& bc = s.params.breathing_compensation;
   if (last && bc.enabled) {
     const View& view = s.graph.view(s.path[static_cast<std::size_t>(s.path_index)]);
@@ -500,7 +502,7 @@ void ServoSession::applyAnalysis(const FrameAnalysis& a) {
       const double periods_compensated =
           s.compensating ? (a.time_s - s.compensating_since) / s.ventilator.period_s : 0.0;
       settled = s.compensating && periods_compensated >= bc.settle_periods;
-      const bool gate_timed_out =
+      gate_timed_out =
           bc.gate_timeout_periods > 0 && periods_compensated >= bc.settle_periods + bc.gate_timeout_periods;
       gated_out = settled && !gate_timed_out && !s.compensator.inGate(*phase, *view.breathing_phase_rad);
     }
@@ -521,8 +523,11 @@ void ServoSession::applyAnalysis(const FrameAnalysis& a) {
     return;
   }
   if (gated_out) return;  // neither confirms nor breaks the run of confirming frames
-  // While compensating, the stricter of the two thresholds (BreathingCompensationParams::mpd_final_px).
-  const double mpd_final_px = s.compensating ? std::min(s.params.mpd_final_px, bc.mpd_final_px) : s.params.mpd_final_px;
+  // On the gate's frames the stricter of the two thresholds (BreathingCompensationParams::mpd_final_px); the
+  // paper's on every frame otherwise, the gate's fallback included.
+  const double mpd_final_px =
+      s.compensating && !gate_timed_out ? std::min(s.params.mpd_final_px, bc.mpd_final_px) : s.params.mpd_final_px;
+  s.final_threshold_px = mpd_final_px;
   if (settled && a.mpd_px < mpd_final_px) {
     ++s.confirm_count;
     s.confirm_mpd.add(a.mpd_px);
@@ -678,6 +683,7 @@ void ServoSession::feedback(Feedback& f) const {
   f.time_s = s.now;
   f.rcm_initialised = s.rcm_initialised;
   f.breathing_compensating = s.compensating;
+  f.mpd_final_px = s.final_threshold_px > 0 ? s.final_threshold_px : s.params.mpd_final_px;
 }
 
 std::pair<double, double> ServoSession::finalMpd() const {

@@ -478,16 +478,18 @@ TEST(ServoSessionBreathing, AGateThatNeverConfirmsFallsBackToEveryFrameAfterItsT
   ASSERT_GE(t_converged, 0.0);
   EXPECT_GE(t_converged - t_start, (bc.min_fit_periods + bc.settle_periods + bc.gate_timeout_periods) * BreathingRig::kPeriod - 0.2);
   EXPECT_LT(t_converged - t_start, (bc.min_fit_periods + bc.settle_periods + bc.gate_timeout_periods + 1) * BreathingRig::kPeriod);
-  // Converged where the breathing cancels the offset, far from the capture's phase, to the compensated threshold.
+  // Converged where the breathing cancels the offset, far from the capture's phase, to the paper's threshold.
+  const double mpd_final_px = rig.r.session.params().mpd_final_px;
   EXPECT_LT(std::abs(rig.offset_px + BreathingRig::kAmplitudePx * (std::sin(rig.phase()) - std::sin(BreathingRig::kPhaseView))),
-            bc.mpd_final_px);
-  EXPECT_LT(rig.r.session.finalMpd().first, bc.mpd_final_px);
+            mpd_final_px);
+  EXPECT_DOUBLE_EQ(rig.r.session.feedback().mpd_final_px, mpd_final_px);
 }
 
-// While compensating, final convergence needs BreathingCompensationParams::mpd_final_px (1.0 px), stricter than the
-// paper's 1.5 px; the session's own threshold counts when it is the stricter. The view is 1.25 px off across the
-// breathing's image motion, so no phase of the breath brings the MPD below 1.25 px.
-TEST(ServoSessionBreathing, CompensatedConvergenceNeedsTheStricterThreshold) {
+// On the gate's frames final convergence needs BreathingCompensationParams::mpd_final_px (1.0 px), stricter than
+// the paper's 1.5 px, which the gate's fallback applies; the session's own threshold counts when it is the
+// stricter. The view is 1.25 px off across the breathing's image motion, so no phase of the breath brings the MPD
+// below 1.25 px.
+TEST(ServoSessionBreathing, TheGateNeedsTheStricterThreshold) {
   SessionParams loose = compensated(true);
   loose.breathing_compensation.mpd_final_px = loose.mpd_final_px;
   BreathingRig at_paper(loose);
@@ -506,15 +508,21 @@ TEST(ServoSessionBreathing, CompensatedConvergenceNeedsTheStricterThreshold) {
   ASSERT_DOUBLE_EQ(strict.r.session.params().breathing_compensation.mpd_final_px, 1.0);
   strict.offset_x_px = 1.25;
   ASSERT_NO_FATAL_FAILURE(strict.captureAndExecute());
-  EXPECT_LT(strict.servo(t_timeout + BreathingRig::kPeriod).first, 0.0) << "1.25 px never passes 1.0 px";
+  EXPECT_LT(strict.servo(t_timeout - 0.5).first, 0.0) << "1.25 px never passes 1.0 px in the gate";
   EXPECT_TRUE(strict.r.session.feedback().breathing_compensating);
+  EXPECT_DOUBLE_EQ(strict.r.session.feedback().mpd_final_px, 1.0);
+  const double t_strict = strict.servo(40.0).first;
+  ASSERT_GE(t_strict, t_timeout - 0.2) << "the fallback, the paper's 1.5 px on every frame, converges";
+  EXPECT_GT(strict.r.session.finalMpd().first, 1.2);
+  EXPECT_DOUBLE_EQ(strict.r.session.feedback().mpd_final_px, 1.5);
 
   SessionParams session_stricter = loose;
-  session_stricter.mpd_final_px = 1.2;  // the compensation's 1.5 px is the looser here
+  session_stricter.mpd_final_px = 1.2;  // the compensation's 1.5 px is the looser here, the fallback is at 1.2 px too
   BreathingRig stricter(session_stricter);
   stricter.offset_x_px = 1.25;
   ASSERT_NO_FATAL_FAILURE(stricter.captureAndExecute());
   EXPECT_LT(stricter.servo(t_timeout + BreathingRig::kPeriod).first, 0.0) << "1.25 px never passes 1.2 px";
+  EXPECT_DOUBLE_EQ(stricter.r.session.feedback().mpd_final_px, 1.2);
 }
 
 TEST(ServoSessionBreathing, WithoutAVentilatorSignalTheServoIsThePapers) {

@@ -44,10 +44,10 @@ struct BreathingCompensationParams {
   /// Bound on each component of the correction (task-error units): a fit gone wrong cannot steer far.
   /// The organs' 2 mm seen from 5 cm give ≈ 0.04 in e_v.
   double max_correction = 0.1;
-  /// Final convergence threshold on the servo's MPD while the compensation is applied (px; the stricter of this
-  /// and SessionParams::mpd_final_px counts). The paper's 1.5 px is where a servo that chases the breathing can
-  /// stop; with the breathing removed and convergence judged at the capture's phase the view matches closer
-  /// (realistic world, seeds 1, 2 and 10: final MPD 0.46–0.90 px, docs/method.md §respiratory-compensation).
+  /// Final convergence threshold on the servo's MPD on the gate's frames (px; the stricter of this and
+  /// SessionParams::mpd_final_px counts; after gate_timeout_periods the session's, the paper's). The paper's 1.5 px
+  /// is where a servo that chases the breathing can stop; with the breathing removed and convergence judged at the
+  /// capture's phase the view matches closer (docs/method.md §respiratory-compensation).
   double mpd_final_px = 1.0;
 };
 

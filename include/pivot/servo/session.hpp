@@ -86,6 +86,9 @@ struct Feedback {
   bool rcm_initialised = false;
   /// The last frame's task error was respiratory-compensated (docs/method.md §respiratory-compensation).
   bool breathing_compensating = false;
+  /// The final convergence threshold on the last analysed frame (px): SessionParams::mpd_final_px, or while the
+  /// compensation's gate judges, the stricter BreathingCompensationParams::mpd_final_px.
+  double mpd_final_px = 0.0;
 };
 
 /// Result of a request (capture, execute, twist): accepted, or refused with a reason; a refused request
