@@ -3,6 +3,7 @@
 // (ros2[:TOPIC]), a recording (video:FILE) or a capture device (v4l2:/dev/videoN), the last two with
 // --camera-info. pivot publishes its status on rt/pivot/status at the camera rate and takes capture /
 // execute / stop / clear_fault requests on rt/pivot/* (README, "pivot on the bus").
+#include "cli_checks.hpp"
 #include "command.hpp"
 #if PIVOT_HAVE_GUI
 #include "gui/http_server.hpp"
@@ -13,6 +14,7 @@
 #include <pivot/dds/camera_backend.hpp>
 #include <pivot/dds/peers.hpp>
 #include <pivot/dds/robot_backends.hpp>
+#include <pivot/dds/ventilator_backend.hpp>
 #include <pivot/robot/endoscope.hpp>
 #include <pivot/runtime/runtime.hpp>
 #if PIVOT_HAVE_SIM
@@ -52,6 +54,9 @@ struct RunOptions {
   bool init_rcm = true;
   bool json = false;
   int gui_port = -1;  ///< ≥ 0: serve the browser GUI on 127.0.0.1:PORT (0 picks one)
+  std::string ventilator;  ///< ventilator backend; empty: the robot backend's own (sim), else none
+  bool trocar_following = false;
+  bool breathing_compensation = false;
 };
 
 void say(const std::string& line) { std::fprintf(stderr, "pivot run: %s\n", line.c_str()); }
@@ -64,6 +69,7 @@ int runRun(const RunOptions& o) {
   runtime::BackendRequest request;
   request.robot = o.robot;
   request.camera = o.camera;
+  request.ventilator = o.ventilator;
   request.model = &model;
   request.urdf_path = urdf;
   request.scope = o.scope;
@@ -78,6 +84,12 @@ int runRun(const RunOptions& o) {
   if (runtime::splitBackendName(o.robot).first == "sim") request.options["realtime"] = "1";  // wall clock, as the camera
   say("waiting for the first joint state of " + o.robot + " and the first frame of " + o.camera + " (at most " +
       std::to_string(o.wait_s) + " s each)");
+  servo::SessionParams session;
+  session.trocar_following = o.trocar_following;
+  session.breathing_compensation.enabled = o.breathing_compensation;
+  if (o.breathing_compensation && o.ventilator.empty() && runtime::splitBackendName(o.robot).first != "sim") {
+    say("--breathing-compensation without --ventilator: no ventilator signal, the compensation stays off");
+  }
   int domain_id = 0;
   try {
     domain_id = dds::domainOf(request);
@@ -99,6 +111,8 @@ int runRun(const RunOptions& o) {
       gui::LiveOptions live_options;
       live_options.robot = o.robot;
       live_options.camera = o.camera;
+      live_options.ventilator = o.ventilator;
+      live_options.session = session;
       live_options.urdf_path = o.urdf;
       live_options.scope = o.scope;
       live_options.backend_options = request.options;
@@ -126,8 +140,7 @@ int runRun(const RunOptions& o) {
 #endif
       runtime::RuntimeOptions runtime_options;
       runtime_options.realtime_priority = true;
-      own_runtime = std::make_unique<runtime::Runtime>(model, scope, factory.make(request), servo::SessionParams{},
-                                                       runtime_options);
+      own_runtime = std::make_unique<runtime::Runtime>(model, scope, factory.make(request), session, runtime_options);
       runtime_ptr = own_runtime.get();
     }
   } catch (const runtime::BackendError& e) {
@@ -138,6 +151,8 @@ int runRun(const RunOptions& o) {
   auto domain = dds::sharedDomain(domain_id);
   auto* dds_robot = dynamic_cast<dds::DdsRobot*>(runtime.backends().robot.get());
   auto* dds_camera = dynamic_cast<dds::DdsCamera*>(runtime.backends().camera.get());
+  auto* dds_ventilator = dynamic_cast<dds::DdsVentilator*>(runtime.backends().ventilator.get());
+  if (runtime.backends().ventilator) say("ventilator: " + runtime.backends().ventilator->name());
 
   if (own_runtime) {
     if (!o.graph_dir.empty() && std::filesystem::is_regular_file(std::filesystem::path(o.graph_dir) / "graph.json")) {
@@ -234,6 +249,11 @@ int runRun(const RunOptions& o) {
       out["camera"] = {{"frames_received", cs.frames_received}, {"frames_refused", cs.frames_refused},
                        {"last_refusal", cs.last_refusal}};
     }
+    if (dds_ventilator) {
+      const dds::VentilatorBackendStats vs = dds_ventilator->stats();
+      out["ventilator"] = {{"cycles_received", vs.cycles_received}, {"cycles_refused", vs.cycles_refused},
+                           {"last_refusal", vs.last_refusal}};
+    }
     std::cout << out.dump(2) << "\n";
   }
   return 0;
@@ -255,6 +275,11 @@ const Command run_command{
       app.add_option("--wait", o->wait_s, "start-up: seconds to wait for the first joint state and frame")->capture_default_str();
       app.add_option("--duration", o->duration_s, "stop after this many seconds (0: until SIGINT/SIGTERM)");
       app.add_flag("--init-rcm,!--no-init-rcm", o->init_rcm, "initialise the RCM at the scope tip at start (the paper's protocol)");
+      app.add_option("--ventilator", o->ventilator,
+                     "ventilator backend: ros2[:TOPIC] (pivot_msgs/VentilatorCycle, default /pivot/ventilator) or none; "
+                     "default: the robot backend's own (sim), else none");
+      app.add_flag("--trocar-following", o->trocar_following, kTrocarFollowingHelp);
+      app.add_flag("--breathing-compensation", o->breathing_compensation, kBreathingCompensationHelp);
       app.add_flag("--json", o->json, "print a JSON summary on exit");
       app.add_option("--gui", o->gui_port, "also serve the browser GUI on 127.0.0.1:PORT (0 picks a free port)")
           ->check(CLI::Range(0, 65535));

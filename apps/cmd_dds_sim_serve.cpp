@@ -1,7 +1,8 @@
 // `pivot sim serve`: the simulator as a DDS robot. It publishes LBRState at the FRI period on
 // rt/NS/state, obeys LBRJointPositionCommand on rt/NS/command/joint_position (what lbr_fri_ros2_stack
 // offers), publishes the endoscope images and camera_info at the camera rate and its ground truth on
-// rt/pivot/sim/ground_truth (every period); scene controls arrive on rt/pivot/sim/act. It runs in wall-clock time, paced at the FRI period.
+// rt/pivot/sim/ground_truth (every period) and the ventilator's cycles on rt/pivot/ventilator (once per breath);
+// scene controls arrive on rt/pivot/sim/act. It runs in wall-clock time, paced at the FRI period.
 //
 // Rendering a frame takes longer than an FRI period, so it never runs in the state loop: at each
 // camera tick the loop snapshots the world's state (joint positions, phantom and instrument poses) and a
@@ -11,6 +12,7 @@
 #include "command.hpp"
 
 #include <pivot/dds/peers.hpp>
+#include <pivot/dds/ventilator_backend.hpp>
 #include <pivot/sim/backend.hpp>
 #include <pivot/sim/conditions.hpp>
 #include <pivot/sim/simulation.hpp>
@@ -199,6 +201,7 @@ int runSimServe(const SimServeOptions& o) {
   dds::LbrArmPeer arm(domain, o.robot_ns);
   dds::ImagePublisher images(domain, o.camera_topic);
   dds::GroundTruthPublisher ground_truth(domain);
+  dds::VentilatorPublisher ventilator(domain, dds::kVentilatorTopic);  // the patient's ventilator, once per breath
   dds::SimActServer scene_controls(domain);
   FrameRenderer renderer(simulation.options(), images);
   // Scene controls over DDS (WorldPort::act): the simulator's own forms, and the limit counts.
@@ -232,7 +235,8 @@ int runSimServe(const SimServeOptions& o) {
   const double stamp_origin = systemSeconds();
   auto stamp = [&](double sim_time) { return stamp_origin + (sim_time - sim_origin); };
 
-  std::uint64_t states = 0, commands = 0, refused = 0, late = 0;
+  std::uint64_t states = 0, commands = 0, refused = 0, late = 0, cycles = 0;
+  std::uint64_t last_cycle = 0;  // the ventilator's (sequence 0: none yet)
   double max_lateness_s = 0.0;
   Eigen::VectorXd q_commanded = simulation.robot().readJointState().position;
   const double frame_period = 1.0 / options.camera_rate_hz;
@@ -269,6 +273,16 @@ int runSimServe(const SimServeOptions& o) {
 
     const sim::GroundTruth truth = simulation.groundTruth();
     ground_truth.publish(toSample(truth, state.stamp_s));
+    // Each new cycle as a bridge to a ventilator's trigger output would send it: when its onset is reported
+    // (sim::ventilatorSyncAt: after the onset, with the conditions' timing error), with the delay since.
+    if (const servo::VentilatorSync v =
+            sim::ventilatorSyncAt(options.conditions.patient, options.conditions.seed, simulation.time());
+        v.valid && v.sequence != last_cycle) {
+      last_cycle = v.sequence;
+      ventilator.publish({stamp(v.cycle_start_s), static_cast<std::uint32_t>(v.sequence), v.period_s,
+                          std::max(0.0, simulation.time() - v.cycle_start_s)});
+      ++cycles;
+    }
     const auto tick = static_cast<std::int64_t>(std::floor((simulation.time() - sim_origin) / frame_period));
     if (tick != last_frame_tick) {
       last_frame_tick = tick;
@@ -297,6 +311,7 @@ int runSimServe(const SimServeOptions& o) {
                          {"frames_withheld", renderer.withheld()}, {"max_render_s", renderer.maxRenderSeconds()},
                          {"late_periods", late},         {"max_lateness_s", max_lateness_s},
                          {"schedule_slips", slips}, {"realtime_priority", realtime},
+                         {"ventilator_cycles_published", cycles},
                          {"simulated_time_s", simulation.time() - sim_origin}};
   if (o.json) {
     std::cout << summary.dump(2) << "\n";

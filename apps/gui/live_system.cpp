@@ -96,6 +96,7 @@ LiveSystem::LiveSystem(LiveOptions options) : options_(std::move(options)) {
   runtime::BackendRequest request;
   request.robot = options_.robot;
   request.camera = options_.camera;
+  request.ventilator = options_.ventilator;
   request.model = model_.get();
   request.urdf_path = urdf;
   request.scope = options_.scope;

@@ -28,6 +28,7 @@ namespace pivot::gui {
 struct LiveOptions {
   std::string robot = "sim";                ///< robot backend name (runtime::BackendFactory)
   std::string camera;                       ///< camera backend name; empty: the robot backend's own
+  std::string ventilator;                   ///< ventilator backend name; empty: the robot backend's own, or none
   std::string urdf_path;                    ///< empty: the default robot
   std::string scope = "tilt";
   std::map<std::string, std::string> backend_options;  ///< e.g. "seed"; "realtime" is set for "sim"

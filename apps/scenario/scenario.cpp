@@ -20,6 +20,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iomanip>
+#include <map>
 #include <numbers>
 #include <optional>
 #include <random>
@@ -378,6 +379,7 @@ class Runner {
     const servo::Response r = runtime_.capture();
     if (!r) throw std::runtime_error("capture of the " + label + " view refused: " + servo::describe(r.reason));
     runtime_.session().annotateView(r.vertex, gt.T_world_camera, gt.T_world_tissue.inverse() * gt.T_world_camera);
+    truth_minus_clock_s_[r.vertex] = gt.time_s - runtime_.clock().now();
     std::string links;
     for (const servo::Edge& e : runtime_.session().graphSnapshot().edges()) {
       if (e.b == r.vertex) links += " " + std::to_string(e.a) + "(" + std::to_string(e.inliers) + " inliers)";
@@ -484,7 +486,9 @@ class Runner {
   // goal's capture (linear between the two control samples around it; −1 if the breath did not pass it).
   std::vector<double> mpdOverOneBreath(const servo::View& goal, double& tip_deviation_phase_mm) {
     tip_deviation_phase_mm = -1;
-    const double capture_phase = breathingPhase(goal.capture_time_s);
+    const auto offset = truth_minus_clock_s_.find(goal.id);
+    const double capture_phase =
+        breathingPhase(goal.capture_time_s + (offset != truth_minus_clock_s_.end() ? offset->second : 0.0));
     const auto phase_from_capture = [&](double t) {  // in [−π, π)
       const double d = breathingPhase(t) - capture_phase;
       return d - 2.0 * std::numbers::pi * std::floor((d + std::numbers::pi) / (2.0 * std::numbers::pi));
@@ -531,6 +535,9 @@ class Runner {
   std::mt19937_64 jitter_rng_;
   double breath_period_s_ = 0;
   sim::PatientConditions patient_;  ///< the world's breathing (for its phase: ground truth)
+  /// Per view: the simulator's time minus the runtime's clock at its capture (0 in process; over DDS the
+  /// simulator runs on its own time), to find the capture's breathing phase in the simulator's time.
+  std::map<int, double> truth_minus_clock_s_;
   std::vector<Sample> samples_;
   std::vector<double> switch_times_;
   std::vector<std::pair<std::string, cv::Mat>> snapshots_;

@@ -18,6 +18,7 @@ add_library(pivot_dds
   command_guard.cpp
   robot_backends.cpp
   camera_backend.cpp
+  ventilator_backend.cpp
   peers.cpp
   sim_process.cpp)
 add_library(pivot::dds ALIAS pivot_dds)

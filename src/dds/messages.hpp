@@ -25,6 +25,7 @@ using Int32Msg = std_msgs_msg_dds__Int32_;
 using EmptyMsg = std_msgs_msg_dds__Empty_;
 using ServoStatusMsg = pivot_msgs_msg_dds__ServoStatus_;
 using GroundTruthMsg = pivot_msgs_msg_dds__SimGroundTruth_;
+using VentilatorCycleMsg = pivot_msgs_msg_dds__VentilatorCycle_;
 
 inline constexpr int kLbrJoints = 7;
 

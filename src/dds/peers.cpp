@@ -434,6 +434,36 @@ std::uint64_t GroundTruthSubscriber::received() const {
   return impl_->received;
 }
 
+// ---- the ventilator's cycles ----
+
+struct VentilatorPublisher::Impl {
+  std::shared_ptr<Domain> domain;
+  std::optional<detail::Writer> writer;
+};
+
+VentilatorPublisher::VentilatorPublisher(std::shared_ptr<Domain> domain, const std::string& topic)
+    : impl_(std::make_unique<Impl>()) {
+  impl_->domain = std::move(domain);
+  Domain::Impl& transport = impl_->domain->impl();
+  std::lock_guard lock(transport.topics_mutex);
+  impl_->writer.emplace(transport.participant, &pivot_msgs_msg_dds__VentilatorCycle__desc, detail::rosTopic(topic),
+                        QosProfile::kStatus);
+}
+
+VentilatorPublisher::~VentilatorPublisher() = default;
+
+void VentilatorPublisher::publish(const VentilatorCycleSample& c) {
+  const std::string frame_id = "ventilator";
+  detail::VentilatorCycleMsg msg{};
+  msg.header = header(c.stamp_s, frame_id);
+  msg.cycle_number = c.sequence;
+  msg.period_s = c.period_s;
+  msg.delay_s = c.delay_s;
+  impl_->writer->write(&msg);
+}
+
+int VentilatorPublisher::matchedReaders() const { return impl_->writer->matchedReaders(); }
+
 // ---- status from the servo session ----
 
 ServoStatusSample statusFromFeedback(const servo::Feedback& feedback, double stamp_s) {

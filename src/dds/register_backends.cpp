@@ -2,6 +2,7 @@
 #include <pivot/dds/camera_backend.hpp>
 #include <pivot/dds/peers.hpp>
 #include <pivot/dds/robot_backends.hpp>
+#include <pivot/dds/ventilator_backend.hpp>
 
 #include <array>
 #include <cstdlib>
@@ -199,6 +200,18 @@ void registerBackends(runtime::BackendFactory& factory) {
         b.camera = std::move(camera);
       },
       "ROS 2 image topic (rgb8, bgr8, mono8) with camera_info next to it (default /endoscope/image_raw)");
+  factory.addVentilator(
+      "ros2",
+      [](const std::string& argument, const BackendRequest& request, Backends& b) {
+        const std::string topic = argument.empty() ? kVentilatorTopic : argument;
+        try {
+          b.ventilator = makeRos2Ventilator(sharedDomain(domainOf(request)), topic, clockOf(b));
+        } catch (const DdsError& e) {
+          throw BackendError("ros2 ventilator " + topic + ": " + e.what());
+        }
+      },
+      std::string("pivot_msgs/VentilatorCycle, one per breath (default ") + kVentilatorTopic +
+          "); does not wait: without cycles the breathing compensation stays off");
 }
 
 Backends makeSimServeBackends(const BackendRequest& request, SimServeOptions options, double wait_s) {
@@ -226,6 +239,7 @@ Backends makeSimServeBackends(const BackendRequest& request, SimServeOptions opt
   robot_options.ns = cleanNamespace(options.robot_ns);
   auto robot = makeLbrRobot(domain, *request.model, clockOf(b), robot_options);
   auto camera = makeRos2Camera(domain, options.camera_topic, clockOf(b));
+  auto ventilator = makeRos2Ventilator(domain, kVentilatorTopic, clockOf(b));  // the simulator's, once per breath
   if (!robot->waitForFirstState(wait_s) || !process->running()) {
     throw BackendError("pivot sim-serve (pid " + std::to_string(process->pid()) + ") sent no LBRState within " +
                        std::to_string(wait_s) + " s" + (process->running() ? "" : ": it exited"));
@@ -235,6 +249,7 @@ Backends makeSimServeBackends(const BackendRequest& request, SimServeOptions opt
   b.robot = std::move(robot);
   b.camera = std::move(camera);
   b.world = std::move(world);
+  b.ventilator = std::move(ventilator);
   return b;
 }
 

@@ -33,6 +33,10 @@ void BackendFactory::addCamera(const std::string& scheme, Maker maker, std::stri
   cameras_[scheme] = {std::move(maker), std::move(help)};
 }
 
+void BackendFactory::addVentilator(const std::string& scheme, Maker maker, std::string help) {
+  ventilators_[scheme] = {std::move(maker), std::move(help)};
+}
+
 namespace {
 
 std::string known(const auto& entries) {
@@ -50,6 +54,14 @@ Backends BackendFactory::make(const BackendRequest& request) const {
   if (robot == robots_.end()) {
     throw BackendError("unknown robot backend '" + request.robot + "' (known: " + known(robots_) + ")");
   }
+  // Every name is checked before anything is built (a robot backend may wait seconds for its first state).
+  const auto [ventilator_scheme, ventilator_arg] = splitBackendName(request.ventilator);
+  const auto ventilator = ventilators_.find(ventilator_scheme);
+  const bool want_ventilator = !request.ventilator.empty() && request.ventilator != "none";
+  if (want_ventilator && ventilator == ventilators_.end()) {
+    throw BackendError("unknown ventilator backend '" + request.ventilator + "' (known: none" +
+                       (ventilators_.empty() ? std::string() : ", " + known(ventilators_)) + ")");
+  }
   robot->second.maker(robot_arg, request, b);
   if (!b.robot) throw BackendError("robot backend '" + request.robot + "' gave no robot");
   if (!request.camera.empty()) {
@@ -66,6 +78,13 @@ Backends BackendFactory::make(const BackendRequest& request) const {
     throw BackendError("robot backend '" + request.robot + "' has no camera of its own: name one (--camera)");
   }
   if (!b.clock) b.clock = std::make_shared<WallClock>();
+  if (request.ventilator == "none") {
+    b.ventilator.reset();
+  } else if (want_ventilator) {
+    b.ventilator.reset();
+    ventilator->second.maker(ventilator_arg, request, b);
+    if (!b.ventilator) throw BackendError("ventilator backend '" + request.ventilator + "' gave no ventilator");
+  }
 
   const robot::RobotModel& model = *request.model;
   if (b.robot->dof() != model.nq()) {
@@ -82,15 +101,22 @@ Backends BackendFactory::make(const BackendRequest& request) const {
   return b;
 }
 
-std::vector<std::string> BackendFactory::robotSchemes() const {
+
+namespace {
+std::vector<std::string> schemeLines(const auto& entries) {
   std::vector<std::string> out;
-  for (const auto& [scheme, entry] : robots_) out.push_back(scheme + (entry.help.empty() ? "" : " — " + entry.help));
+  for (const auto& [scheme, entry] : entries) out.push_back(scheme + (entry.help.empty() ? "" : " — " + entry.help));
   return out;
 }
+}  // namespace
 
-std::vector<std::string> BackendFactory::cameraSchemes() const {
-  std::vector<std::string> out;
-  for (const auto& [scheme, entry] : cameras_) out.push_back(scheme + (entry.help.empty() ? "" : " — " + entry.help));
+std::vector<std::string> BackendFactory::robotSchemes() const { return schemeLines(robots_); }
+
+std::vector<std::string> BackendFactory::cameraSchemes() const { return schemeLines(cameras_); }
+
+std::vector<std::string> BackendFactory::ventilatorSchemes() const {
+  std::vector<std::string> out{"none — no ventilator signal (the servo's breathing compensation stays off)"};
+  for (std::string& line : schemeLines(ventilators_)) out.push_back(std::move(line));
   return out;
 }
 

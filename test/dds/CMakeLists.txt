@@ -10,6 +10,8 @@ pivot_add_test(NAME test_dds_status SOURCES test_dds_status.cpp LIBS pivot_dds_i
 target_compile_definitions(test_dds_status PRIVATE PIVOT_DDS_LOOPBACK_CONFIG="${PIVOT_DDS_LOOPBACK_CONFIG}")
 pivot_add_test(NAME test_dds_factory SOURCES test_dds_factory.cpp LIBS pivot_dds_internal)
 target_compile_definitions(test_dds_factory PRIVATE PIVOT_DDS_LOOPBACK_CONFIG="${PIVOT_DDS_LOOPBACK_CONFIG}")
+pivot_add_test(NAME test_dds_ventilator SOURCES test_dds_ventilator.cpp LIBS pivot_dds_internal pivot::robot)
+target_compile_definitions(test_dds_ventilator PRIVATE PIVOT_DDS_LOOPBACK_CONFIG="${PIVOT_DDS_LOOPBACK_CONFIG}")
 if(TARGET pivot::sim)
   # The simulator served over DDS, in a child process (the pivot program).
   pivot_add_test(NAME test_dds_sim_serve SOURCES test_dds_sim_serve.cpp LIBS pivot_dds_internal pivot::robot

@@ -389,5 +389,24 @@ TEST_F(DdsLayout, SimActAndResult) {
   EXPECT_BYTES(wire(&pivot_msgs_msg_dds__SimActResult__desc, &result), r.bytes());
 }
 
+// The ventilator's cycle: header, then the cycle number (the field cannot be called `sequence`, an IDL keyword),
+// period and delay, each aligned as CDR requires.
+TEST_F(DdsLayout, VentilatorCycle) {
+  EXPECT_STREQ(pivot_msgs_msg_dds__VentilatorCycle__desc.m_typename, "pivot_msgs::msg::dds_::VentilatorCycle_");
+  detail::VentilatorCycleMsg msg{};
+  msg.header.stamp = {11, 12};
+  msg.header.frame_id = text("ventilator");
+  msg.cycle_number = 42;
+  msg.period_s = 5.0;
+  msg.delay_s = 0.004;
+  Cdr cdr;
+  cdr.time(11, 12);
+  cdr.str("ventilator");
+  cdr.u32(42);
+  cdr.f64(5.0);
+  cdr.f64(0.004);
+  EXPECT_BYTES(wire(&pivot_msgs_msg_dds__VentilatorCycle__desc, &msg), cdr.bytes());
+}
+
 }  // namespace
 }  // namespace pivot::dds

@@ -6,6 +6,7 @@
 
 #include <pivot/dds/camera_backend.hpp>
 #include <pivot/dds/peers.hpp>
+#include <pivot/dds/ventilator_backend.hpp>
 #include <pivot/dds/robot_backends.hpp>
 #include <pivot/dds/sim_process.hpp>
 
@@ -40,6 +41,7 @@ class DdsSimServe : public ::testing::Test {
 
 TEST_F(DdsSimServe, IsAnLbrRobotAndARos2CameraOverDds) {
   GroundTruthSubscriber truth(domain_);
+  auto ventilator = makeRos2Ventilator(domain_, kVentilatorTopic, clock_);
   // Tolerant of a loaded test machine: this test is about the topics, the stale-state rule has its own.
   auto robot = makeLbrRobot(domain_, test::lbrModel(), clock_, {.ns = ns_, .stale_state_periods = 40.0});
   auto camera = makeRos2Camera(domain_, topic_, clock_);
@@ -80,6 +82,15 @@ TEST_F(DdsSimServe, IsAnLbrRobotAndARos2CameraOverDds) {
   ASSERT_EQ(sample.q.size(), 7u);
   EXPECT_NEAR(sample.q[0], target[0], 1e-3) << "ground truth follows the arm";
   EXPECT_LT(sample.rcm_deviation_m, 0.05);
+
+  // The patient's ventilator (realistic: 12 /min), once per breath: the onset within the last period.
+  ASSERT_TRUE(waitFor([&] { return ventilator->stats().cycles_received > 0; }, 12.0)) << "no ventilator cycle";
+  servo::VentilatorSync sync;
+  ASSERT_TRUE(ventilator->latestSync(sync));
+  EXPECT_DOUBLE_EQ(sync.period_s, 5.0);
+  EXPECT_GE(clock_->now() - sync.cycle_start_s, 0.0);
+  EXPECT_LT(clock_->now() - sync.cycle_start_s, sync.period_s + 1.0);
+  EXPECT_EQ(ventilator->stats().cycles_refused, 0u);
 }
 
 TEST_F(DdsSimServe, KilledSimulatorStopsTheStates) {

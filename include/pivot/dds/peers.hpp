@@ -225,6 +225,28 @@ class GroundTruthSubscriber {
   std::unique_ptr<Impl> impl_;
 };
 
+/// One pivot_msgs/VentilatorCycle: a breath's onset (dds::DdsVentilator reads it).
+struct VentilatorCycleSample {
+  double stamp_s = 0.0;        ///< the onset on the sender's clock (header stamp; informational)
+  std::uint32_t sequence = 0;  ///< cycle count
+  double period_s = 0.0;       ///< the set period (s)
+  double delay_s = 0.0;        ///< from the onset to publication (s)
+};
+
+/// A ventilator bridge's side of rt/pivot/ventilator ; values are sent as given.
+class VentilatorPublisher {
+ public:
+  explicit VentilatorPublisher(std::shared_ptr<Domain> domain, const std::string& topic = "/pivot/ventilator");
+  ~VentilatorPublisher();
+  void publish(const VentilatorCycleSample& cycle);
+  int matchedReaders() const;
+
+  struct Impl;
+
+ private:
+  std::unique_ptr<Impl> impl_;
+};
+
 /// What a scene control did: "" or the reason it was refused, and the limit counts after it.
 struct SimActResult {
   std::string error;

@@ -42,6 +42,8 @@ struct Backends {
 struct BackendRequest {
   std::string robot = "sim";   ///< robot backend name
   std::string camera;          ///< camera backend name; empty: the robot backend's own (sim), else an error
+  /// Ventilator backend name (optional port); empty: the robot backend's own (sim) or none; "none": none.
+  std::string ventilator;
   const robot::RobotModel* model = nullptr;  ///< the controller's robot (DOF, names, limits); required
   std::string urdf_path;       ///< the URDF the model came from (a simulator builds its world from it)
   std::string scope = "tilt";  ///< endoscope variant
@@ -61,8 +63,11 @@ class BackendFactory {
 
   void addRobot(const std::string& scheme, Maker maker, std::string help = {});
   void addCamera(const std::string& scheme, Maker maker, std::string help = {});
+  /// Fills backends.ventilator (request.ventilator names it; "none" is built in and leaves it null).
+  void addVentilator(const std::string& scheme, Maker maker, std::string help = {});
 
-  /// Builds the robot (and its own camera/clock/world), then the camera if request.camera is set;
+  /// Builds the robot (and its own camera/clock/world/ventilator), then the camera if request.camera is set,
+  /// then the ventilator if request.ventilator is set;
   /// checks DOF and joint names against request.model; a missing clock becomes a WallClock.
   /// @throws BackendError naming the backend and the reason.
   Backends make(const BackendRequest& request) const;
@@ -70,13 +75,14 @@ class BackendFactory {
   /// "scheme — help" lines, for --help.
   std::vector<std::string> robotSchemes() const;
   std::vector<std::string> cameraSchemes() const;
+  std::vector<std::string> ventilatorSchemes() const;
 
  private:
   struct Entry {
     Maker maker;
     std::string help;
   };
-  std::map<std::string, Entry> robots_, cameras_;
+  std::map<std::string, Entry> robots_, cameras_, ventilators_;
 };
 
 }  // namespace pivot::runtime
