@@ -517,11 +517,11 @@ TEST(ServoSessionBreathing, TheGateNeedsTheStricterThreshold) {
   EXPECT_DOUBLE_EQ(strict.r.session.feedback().mpd_final_px, 1.5);
 
   SessionParams session_stricter = loose;
-  session_stricter.mpd_final_px = 1.2;  // the compensation's 1.5 px is the looser here, the fallback is at 1.2 px too
+  session_stricter.mpd_final_px = 1.2;  // the compensation's 1.5 px is the looser here (it converged above)
   BreathingRig stricter(session_stricter);
   stricter.offset_x_px = 1.25;
   ASSERT_NO_FATAL_FAILURE(stricter.captureAndExecute());
-  EXPECT_LT(stricter.servo(t_timeout + BreathingRig::kPeriod).first, 0.0) << "1.25 px never passes 1.2 px";
+  EXPECT_LT(stricter.servo(t_timeout - 0.5).first, 0.0) << "1.25 px never passes 1.2 px in the gate";
   EXPECT_DOUBLE_EQ(stricter.r.session.feedback().mpd_final_px, 1.2);
 }
 
