@@ -219,6 +219,7 @@ json LiveSystem::state() {
   s["path"] = fb.path;
   s["path_index"] = fb.path_index;
   s["mpd_px"] = fb.mpd_px;
+  s["mpd_final_px"] = fb.mpd_final_px;  // the final convergence threshold in force
   s["inliers"] = fb.inliers;
   s["homography_valid"] = fb.homography_valid;
   s["task_error"] = std::vector<double>(fb.task_error.data(), fb.task_error.data() + 6);

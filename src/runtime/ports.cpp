@@ -101,7 +101,6 @@ Backends BackendFactory::make(const BackendRequest& request) const {
   return b;
 }
 
-
 namespace {
 std::vector<std::string> schemeLines(const auto& entries) {
   std::vector<std::string> out;

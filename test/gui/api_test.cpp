@@ -113,6 +113,7 @@ TEST_F(ApiTest, StartsAtTheTrocarWithImages) {
   // The paper's servo by default; the simulator brings its ventilator.
   EXPECT_EQ(s["servo_options"], json({{"trocar_following", false}, {"breathing_compensation", false}, {"breathing_compensating", false}}));
   EXPECT_EQ(s["ventilator"]["backend"], "sim:ventilator");
+  EXPECT_DOUBLE_EQ(s["mpd_final_px"].get<double>(), servo::SessionParams{}.mpd_final_px) << "the paper's";
   EXPECT_GT(s["camera"]["fps"].get<double>(), 0.0);
   auto frame = live->client->get("/api/frame/endoscope.jpg");
   ASSERT_TRUE(frame);
