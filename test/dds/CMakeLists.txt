@@ -31,3 +31,8 @@ if(TARGET pivot::sim)
     PIVOT_EXECUTABLE="$<TARGET_FILE:pivot>")
   add_dependencies(test_dds_scenario pivot)
 endif()
+if(TARGET pivot)
+  # A ventilator backend name that does not exist is refused before anything waits for the robot.
+  pivot_cli_test_named(dds run_unknown_ventilator TIMEOUT 30 COMMAND pivot run --ventilator serial:/dev/ttyS0 --wait 0.2
+    PASS "unknown ventilator backend 'serial:/dev/ttyS0' \\(known: none, ros2\\)")
+endif()
