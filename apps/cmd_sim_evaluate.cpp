@@ -216,12 +216,26 @@ std::vector<evaluation::Trial> resumedTrials(const EvaluateOptions& o, const fs:
   std::map<TrialKey, const Job*> wanted;
   for (const Job& j : jobs) wanted[keyOf(j.trial)] = &j;
   std::vector<evaluation::Trial> kept;  // in the file's order (the order they finished in), each trial once
+  std::set<TrialKey> seen;
+  std::vector<TrialKey> outside;  // trials of the earlier run this run would not keep
   for (evaluation::Trial& t : earlier) {
+    if (!seen.insert(keyOf(t)).second) continue;
     const auto job = wanted.find(keyOf(t));
-    if (job == wanted.end()) continue;
+    if (job == wanted.end()) {
+      outside.push_back(keyOf(t));
+      continue;
+    }
     t.command = job->second->trial.command;
     kept.push_back(t);
     wanted.erase(job);
+  }
+  // The outputs are rewritten from this run's trials: a narrower run would drop the others from trials.csv.
+  if (!outside.empty()) {
+    throw std::runtime_error("--resume: " + csv.string() + " holds " + std::to_string(outside.size()) +
+                             (outside.size() == 1 ? " trial" : " trials") + " outside this run's scenarios and seeds (e.g. " + outside.front().first + " seed " +
+                             std::to_string(outside.front().second) +
+                             "); resuming would drop them: name --scenarios, --seed0 and --trials that cover them, or "
+                             "use another --out (nothing was changed)");
   }
   return kept;
 }

@@ -84,6 +84,14 @@ TEST(Evaluate, TwoTrialsOfTheShortestScenarioWriteEveryOutput) {
   EXPECT_NE(compensated.output.find("was run with breathing compensation off, this run has on"), std::string::npos)
       << compensated.output;
   EXPECT_EQ(read(dir / "trials.csv"), csv);
+  // A narrower run would rewrite the outputs without the trials it leaves out: refused, nothing lost.
+  const CliRun narrower = pivot("evaluate --trials 1 --jobs 2 --scenarios any-to-any --seed0 3 --resume --conditions ideal --out '" +
+                                dir.string() + "'");
+  EXPECT_EQ(narrower.exit_code, 1);
+  EXPECT_NE(narrower.output.find("holds 1 trial outside this run's scenarios and seeds (e.g. any-to-any seed 4)"),
+            std::string::npos)
+      << narrower.output;
+  EXPECT_EQ(read(dir / "trials.csv"), csv);
   fs::remove_all(dir);
 }
 
