@@ -197,7 +197,7 @@ class Runner {
         say("returning to the overview before repositioning");
         const ServoOutcome back = servo(overview, false);
         if (back.state != SessionState::Converged) {
-          m.failure = std::string("return to the overview failed: ") + servo::describe(back.reason);
+          m.failure = "return to the overview failed: " + failureOf(back);
         }
         double rotation = 0.0, tilt = 0.0;
         if (kind_ == Kind::RepositionCw) rotation = -15.0 * kDeg;  // clockwise seen from above
@@ -266,14 +266,7 @@ class Runner {
     m.snapshots = std::move(snapshots_);
     m.graph = std::make_shared<servo::ViewGraph>(graph);
     m.simulated_time_s = runtime_.clock().now();
-    if (outcome.timed_out) {
-      m.failure = "no convergence within " + fmt(options_.servo_timeout_s) + " s (stopped; MPD " + fmt(outcome.last_mpd_px) +
-                  " px, final convergence needs < " + fmt(runtime_.session().feedback().mpd_final_px) + " px on " +
-                  std::to_string(runtime_.session().params().final_confirm_frames) + " frames)";
-    } else if (outcome.state != SessionState::Converged) {
-      m.failure = std::string("servo ended ") + servo::toString(outcome.state) +
-                  (outcome.reason != servo::Reason::None ? std::string(": ") + servo::describe(outcome.reason) : "");
-    }
+    if (const std::string why = failureOf(outcome); !why.empty()) m.failure = m.failure.empty() ? why : m.failure + "; then " + why;
     m.success = outcome.state == SessionState::Converged && m.limit_violations == 0 && m.failure.empty();
     m.wall_time_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - wall_start).count();
     say(std::string(m.success ? "converged" : "FAILED: " + m.failure) + " in " + std::to_string(m.execution_time_s) +
@@ -295,6 +288,20 @@ class Runner {
     bool timed_out = false;   ///< still servoing at servo_timeout_s (then stopped)
     double last_mpd_px = -1;  ///< the servo's MPD when it ended
   };
+
+  // Why a servo did not converge, in words ("" when it did).
+  std::string failureOf(const ServoOutcome& outcome) {
+    if (outcome.timed_out) {
+      return "no convergence within " + fmt(options_.servo_timeout_s) + " s (stopped; MPD " + fmt(outcome.last_mpd_px) +
+             " px, final convergence needs < " + fmt(runtime_.session().feedback().mpd_final_px) + " px on " +
+             std::to_string(runtime_.session().params().final_confirm_frames) + " frames)";
+    }
+    if (outcome.state != SessionState::Converged) {
+      return std::string("servo ended ") + servo::toString(outcome.state) +
+             (outcome.reason != servo::Reason::None ? std::string(": ") + servo::describe(outcome.reason) : "");
+    }
+    return "";
+  }
 
   static runtime::Backends makeBackends(const Options& o, const robot::RobotModel& model) {
     runtime::BackendRequest request;
