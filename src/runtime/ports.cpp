@@ -78,12 +78,12 @@ Backends BackendFactory::make(const BackendRequest& request) const {
     throw BackendError("robot backend '" + request.robot + "' has no camera of its own: name one (--camera)");
   }
   if (!b.clock) b.clock = std::make_shared<WallClock>();
-  if (request.ventilator == "none") {
+  if (!request.ventilator.empty()) {  // named: replaces the robot backend's own ("none": no ventilator)
     b.ventilator.reset();
-  } else if (want_ventilator) {
-    b.ventilator.reset();
-    ventilator->second.maker(ventilator_arg, request, b);
-    if (!b.ventilator) throw BackendError("ventilator backend '" + request.ventilator + "' gave no ventilator");
+    if (want_ventilator) ventilator->second.maker(ventilator_arg, request, b);
+    if (want_ventilator && !b.ventilator) {
+      throw BackendError("ventilator backend '" + request.ventilator + "' gave no ventilator");
+    }
   }
 
   const robot::RobotModel& model = *request.model;

@@ -1,6 +1,7 @@
 // The DDS backends by name through the runtime's factory: start-up waits with clear errors, refusal of an
 // arm whose joints do not match the URDF, and a working lbr + ros2 pair against peers.
 #include "dds_test_env.hpp"
+#include "test_dds_peers.hpp"
 #include "test_dds_support.hpp"
 
 #include <pivot/dds/backends.hpp>
@@ -75,27 +76,7 @@ TEST_F(DdsFactory, Ros2ControlArmWithoutTheUrdfsJointsIsRefusedAtStartUp) {
 TEST_F(DdsFactory, LbrAndRos2CameraAgainstPeers) {
   const std::string ns = test::testNamespace("lbr");
   const std::string topic = "/" + test::testNamespace("scope") + "/image_raw";
-  auto domain = sharedDomain(test::testDomainId());
-  LbrArmPeer arm(domain, ns);
-  ImagePublisher images(domain, topic);
-  Eigen::Matrix3d K;
-  K << 300, 0, 32, 0, 300, 24, 0, 0, 1;
-  const vision::CameraModel camera = vision::makeCameraModel(K, vision::Vector5d::Zero(), cv::Size(64, 48));
-  std::atomic<bool> running{true};
-  std::thread peer([&] {
-    const Eigen::VectorXd q = robot::authorsStartConfiguration();
-    LbrStateSample s;
-    for (int j = 0; j < 7; ++j) s.measured_joint_position[j] = q[j];
-    for (int k = 0; running; ++k) {
-      s.stamp_s = 10.0 + 0.005 * k;
-      arm.publishState(s);
-      if (k % 6 == 0) {
-        images.publishCameraInfo(camera, s.stamp_s);
-        images.publish(cv::Mat(48, 64, CV_8UC3, cv::Scalar(1, 2, 3)), "bgr8", s.stamp_s);
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(5));
-    }
-  });
+  test::ArmAndCameraPeers peers(sharedDomain(test::testDomainId()), ns, topic);
   request_.robot = "lbr:" + ns;
   request_.camera = "ros2:" + topic;
   request_.options["wait_s"] = "10";
@@ -106,8 +87,7 @@ TEST_F(DdsFactory, LbrAndRos2CameraAgainstPeers) {
   } catch (const runtime::BackendError& e) {
     error = e.what();
   }
-  running = false;
-  peer.join();
+  peers.stop();
   ASSERT_TRUE(error.empty()) << error;
   EXPECT_EQ(b.robot->name(), "lbr:" + ns);
   EXPECT_EQ(b.camera->name(), "ros2:" + topic);

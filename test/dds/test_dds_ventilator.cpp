@@ -2,6 +2,7 @@
 // process) becomes the runtime's VentilatorPort, each onset on the runtime's clock as (arrival − delay);
 // malformed cycles are refused and counted, the last good one stays. Through the factory by name.
 #include "dds_test_env.hpp"
+#include "test_dds_peers.hpp"
 #include "test_dds_support.hpp"
 
 #include <pivot/dds/backends.hpp>
@@ -10,11 +11,9 @@
 
 #include <gtest/gtest.h>
 
-#include <atomic>
 #include <cmath>
 #include <limits>
 #include <numbers>
-#include <thread>
 
 namespace pivot::dds {
 namespace {
@@ -111,27 +110,7 @@ TEST_F(DdsVentilatorTest, ByNameThroughTheFactory) {
   // With an arm and a camera answering, ros2:TOPIC gives the port, and it does not wait for a breath.
   const std::string ns = test::testNamespace("lbr");
   const std::string image_topic = "/" + test::testNamespace("scope") + "/image_raw";
-  auto domain = sharedDomain(test::testDomainId());
-  LbrArmPeer arm(domain, ns);
-  ImagePublisher images(domain, image_topic);
-  Eigen::Matrix3d K;
-  K << 300, 0, 32, 0, 300, 24, 0, 0, 1;
-  const vision::CameraModel camera = vision::makeCameraModel(K, vision::Vector5d::Zero(), cv::Size(64, 48));
-  std::atomic<bool> running{true};
-  std::thread peer([&] {
-    const Eigen::VectorXd q = robot::authorsStartConfiguration();
-    LbrStateSample s;
-    for (int j = 0; j < 7; ++j) s.measured_joint_position[j] = q[j];
-    for (int k = 0; running; ++k) {
-      s.stamp_s = 10.0 + 0.005 * k;
-      arm.publishState(s);
-      if (k % 6 == 0) {
-        images.publishCameraInfo(camera, s.stamp_s);
-        images.publish(cv::Mat(48, 64, CV_8UC3, cv::Scalar(1, 2, 3)), "bgr8", s.stamp_s);
-      }
-      std::this_thread::sleep_for(std::chrono::milliseconds(5));
-    }
-  });
+  test::ArmAndCameraPeers peers(sharedDomain(test::testDomainId()), ns, image_topic);
   request.robot = "lbr:" + ns;
   request.camera = "ros2:" + image_topic;
   request.ventilator = "ros2:" + topic_;
@@ -143,8 +122,7 @@ TEST_F(DdsVentilatorTest, ByNameThroughTheFactory) {
   } catch (const runtime::BackendError& e) {
     error = e.what();
   }
-  running = false;
-  peer.join();
+  peers.stop();
   ASSERT_TRUE(error.empty()) << error;
   ASSERT_TRUE(b.ventilator);
   EXPECT_EQ(b.ventilator->name(), "ros2:" + topic_);
