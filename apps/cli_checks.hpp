@@ -38,6 +38,17 @@ inline constexpr const char* kBreathingCompensationHelp =
     "remove the breathing's periodic part from the task error using the ventilator's sync signal (beyond the paper, "
     "docs/method.md §respiratory-compensation; default off)";
 
+/// `--servo FILE` and `--servo-set KEY=VALUE` (repeatable): the servo's parameters (servo/session_config.hpp),
+/// applied in that order after the command's own servo options, so they win over them.
+inline void addServoParamOptions(CLI::App& app, std::string& file, std::vector<std::string>& overrides) {
+  app.add_option("--servo", file,
+                 "servo parameters YAML: top-level keys and the sections controller, trocar_follower, breathing_compensation "
+                 "(README §Servo parameters; `pivot scenario --print-servo-params` lists them all); applied over the flags")
+      ->check(CLI::ExistingFile);
+  app.add_option("--servo-set", overrides,
+                 "override one servo parameter after --servo, e.g. --servo-set trocar_follower.dead_band_n=0.1 (repeatable)");
+}
+
 /// A CLI11 check: a finite number in [lo, hi]. CLI::Range lets NaN through (every comparison with NaN is
 /// false); this does not. CLI11 prefixes the message with the option's name.
 inline CLI::Validator finiteIn(double lo, double hi) {

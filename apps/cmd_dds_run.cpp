@@ -4,6 +4,8 @@
 // --camera-info. pivot publishes its status on rt/pivot/status at the camera rate and takes capture /
 // execute / stop / clear_fault requests on rt/pivot/* (README, "pivot on the bus").
 #include "cli_checks.hpp"
+
+#include <pivot/servo/session_config.hpp>
 #include "command.hpp"
 #if PIVOT_HAVE_GUI
 #include "gui/http_server.hpp"
@@ -57,6 +59,8 @@ struct RunOptions {
   std::string ventilator;  ///< ventilator backend; empty: the robot backend's own (sim), else none
   bool trocar_following = false;
   bool breathing_compensation = false;
+  std::string servo_file;                    ///< --servo
+  std::vector<std::string> servo_overrides;  ///< --servo-set
 };
 
 void say(const std::string& line) { std::fprintf(stderr, "pivot run: %s\n", line.c_str()); }
@@ -75,6 +79,12 @@ int runRun(const RunOptions& o) {
   request.scope = o.scope;
   if (o.domain >= 0) request.options["domain"] = std::to_string(o.domain);
   request.options["wait_s"] = std::to_string(o.wait_s);
+  // The servo's parameters: a bad one is an error before anything waits or moves.
+  servo::SessionParams session;
+  session.trocar_following = o.trocar_following;
+  session.breathing_compensation.enabled = o.breathing_compensation;
+  if (!o.servo_file.empty()) servo::applySessionParamsFile(session, o.servo_file);
+  for (const std::string& a : o.servo_overrides) servo::applySessionParamOverride(session, a);
   const std::string camera_scheme = runtime::splitBackendName(o.camera).first;
   if ((camera_scheme == "video" || camera_scheme == "v4l2") && o.camera_info.empty()) {
     std::cerr << "pivot run: --camera " << o.camera << " needs --camera-info YAML (the calibration of its frames)\n";
@@ -84,10 +94,7 @@ int runRun(const RunOptions& o) {
   if (runtime::splitBackendName(o.robot).first == "sim") request.options["realtime"] = "1";  // wall clock, as the camera
   say("waiting for the first joint state of " + o.robot + " and the first frame of " + o.camera + " (at most " +
       std::to_string(o.wait_s) + " s each)");
-  servo::SessionParams session;
-  session.trocar_following = o.trocar_following;
-  session.breathing_compensation.enabled = o.breathing_compensation;
-  if (o.breathing_compensation && o.ventilator.empty() && runtime::splitBackendName(o.robot).first != "sim") {
+  if (session.breathing_compensation.enabled && o.ventilator.empty() && runtime::splitBackendName(o.robot).first != "sim") {
     say("--breathing-compensation without --ventilator: no ventilator signal, the compensation stays off");
   }
   int domain_id = 0;
@@ -280,6 +287,7 @@ const Command run_command{
                      "default: the robot backend's own (sim), else none");
       app.add_flag("--trocar-following", o->trocar_following, kTrocarFollowingHelp);
       app.add_flag("--breathing-compensation", o->breathing_compensation, kBreathingCompensationHelp);
+      addServoParamOptions(app, o->servo_file, o->servo_overrides);
       app.add_flag("--json", o->json, "print a JSON summary on exit");
       app.add_option("--gui", o->gui_port, "also serve the browser GUI on 127.0.0.1:PORT (0 picks a free port)")
           ->check(CLI::Range(0, 65535));

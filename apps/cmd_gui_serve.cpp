@@ -1,5 +1,7 @@
 // `pivot gui`: the surgeon's browser interface (issue 7) on the simulator, served over HTTP.
 #include "cli_checks.hpp"
+
+#include <pivot/servo/session_config.hpp>
 #include "command.hpp"
 #include "gui/http_server.hpp"
 #include "gui/live_system.hpp"
@@ -28,6 +30,8 @@ struct GuiOptions {
   std::string conditions = "realistic";
   bool trocar_following = false;
   bool breathing_compensation = false;
+  std::string servo_file;                    ///< --servo
+  std::vector<std::string> servo_overrides;  ///< --servo-set
 };
 
 int runGui(const GuiOptions& options) {
@@ -48,6 +52,8 @@ int runGui(const GuiOptions& options) {
   live_options.backend_options["conditions"] = options.conditions;
   live_options.session.trocar_following = options.trocar_following;
   live_options.session.breathing_compensation.enabled = options.breathing_compensation;
+  if (!options.servo_file.empty()) servo::applySessionParamsFile(live_options.session, options.servo_file);
+  for (const std::string& a : options.servo_overrides) servo::applySessionParamOverride(live_options.session, a);
   gui::LiveSystem system(live_options);
   gui::GuiServer server(system, server_options);
   server.listen();  // a port in use is an error before anything moves (no SO_REUSEPORT)
@@ -92,6 +98,7 @@ const Command gui_command{
           ->capture_default_str();
       app.add_flag("--trocar-following", options->trocar_following, kTrocarFollowingHelp);
       app.add_flag("--breathing-compensation", options->breathing_compensation, kBreathingCompensationHelp);
+      addServoParamOptions(app, options->servo_file, options->servo_overrides);
       app.add_option("--duration", options->duration_s, "stop after this many seconds (0 = until Ctrl-C)")
           ->check(finiteIn(0.0, 1e7));
       return [options] { return runGui(*options); };

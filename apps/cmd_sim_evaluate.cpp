@@ -49,6 +49,7 @@ struct EvaluateOptions {
   bool trocar_following = false;
   bool breathing_compensation = false;
   std::vector<std::string> overrides;
+  std::vector<std::string> servo_overrides;  ///< --servo-set, passed to every trial
   double trial_timeout_s = 900.0;
   bool resume = false;
 };
@@ -161,6 +162,7 @@ struct World {
   bool trocar_following = false;
   bool breathing_compensation = false;
   std::string overrides;  // JSON array text
+  std::string servo_overrides;  // JSON array text
   /// The first setting in which this and @p other differ: {what, this one's, the other's}; none when the same.
   std::optional<std::array<std::string, 3>> difference(const World& other) const {
     const auto onOff = [](bool b) { return std::string(b ? "on" : "off"); };
@@ -173,6 +175,9 @@ struct World {
                                         onOff(other.breathing_compensation)};
     }
     if (overrides != other.overrides) return std::array<std::string, 3>{"overrides", overrides, other.overrides};
+    if (servo_overrides != other.servo_overrides) {
+      return std::array<std::string, 3>{"servo overrides", servo_overrides, other.servo_overrides};
+    }
     return std::nullopt;
   }
 };
@@ -188,7 +193,8 @@ World worldOf(const fs::path& summary, const std::string& context) {
     throw std::runtime_error(context + ": " + summary.string() + " is not a pivot evaluate summary (no \"conditions\")");
   }
   return {s.value("conditions", std::string("?")), s.value("trocar_following", false),
-          s.value("breathing_compensation", false), s.value("overrides", nlohmann::json::array()).dump()};
+          s.value("breathing_compensation", false), s.value("overrides", nlohmann::json::array()).dump(),
+          s.value("servo_overrides", nlohmann::json::array()).dump()};
 }
 
 using TrialKey = std::pair<std::string, std::uint64_t>;  // (scenario, seed): one trial
@@ -202,7 +208,8 @@ std::vector<evaluation::Trial> resumedTrials(const EvaluateOptions& o, const fs:
   if (!fs::exists(csv)) return {};
   if (!fs::exists(summary)) throw std::runtime_error("--resume: " + csv.string() + " has no summary.json beside it");
   const World earlier_world = worldOf(summary, "--resume");
-  const World now{o.conditions, o.trocar_following, o.breathing_compensation, nlohmann::json(o.overrides).dump()};
+  const World now{o.conditions, o.trocar_following, o.breathing_compensation, nlohmann::json(o.overrides).dump(),
+                  nlohmann::json(o.servo_overrides).dump()};
   if (const auto d = earlier_world.difference(now)) {
     throw std::runtime_error("--resume: " + out.string() + " was run with " + (*d)[0] + " " + (*d)[1] + ", this run has " +
                              (*d)[2] + ": use another --out");
@@ -257,6 +264,12 @@ int runEvaluate(const EvaluateOptions& o) {
   {
     sim::Conditions c = sim::loadConditions(o.conditions);
     for (const std::string& a : o.overrides) sim::applyConditionOverride(c, a);
+    // … and so would bad servo parameters.
+    scenario::Options trial;
+    trial.trocar_following = o.trocar_following;
+    trial.breathing_compensation = o.breathing_compensation;
+    trial.servo_overrides = o.servo_overrides;
+    scenario::sessionParams(trial);
   }
   const fs::path out(o.out);
   fs::create_directories(out / "trials");
@@ -271,11 +284,13 @@ int runEvaluate(const EvaluateOptions& o) {
   setup.jobs = o.jobs;
   setup.scenarios = names;
   setup.overrides = o.overrides;
+  setup.servo_overrides = o.servo_overrides;
   std::string common;  // the options every trial shares, as typed
   common += " --conditions " + evaluation::shellQuoted(o.conditions);
   if (o.trocar_following) common += " --trocar-following";
   if (o.breathing_compensation) common += " --breathing-compensation";
   for (const std::string& a : o.overrides) common += " --set " + evaluation::shellQuoted(a);
+  for (const std::string& a : o.servo_overrides) common += " --servo-set " + evaluation::shellQuoted(a);
   setup.command_line = "pivot evaluate --trials " + std::to_string(o.trials) + " --jobs " + std::to_string(o.jobs) +
                        " --scenarios " + [&] {
                          std::string l;
@@ -301,8 +316,12 @@ int runEvaluate(const EvaluateOptions& o) {
         j.argv.emplace_back("--set");
         j.argv.push_back(a);
       }
+      for (const std::string& a : o.servo_overrides) {
+        j.argv.emplace_back("--servo-set");
+        j.argv.push_back(a);
+      }
       j.trial.command = evaluation::reproduceCommand(name, seed, o.conditions, o.trocar_following,
-                                                     o.breathing_compensation, o.overrides);
+                                                     o.breathing_compensation, o.overrides, o.servo_overrides);
       jobs.push_back(std::move(j));
     }
   }
@@ -443,11 +462,12 @@ int runPool(const PoolOptions& o) {
   setup.trocar_following = world->trocar_following;
   setup.breathing_compensation = world->breathing_compensation;
   setup.overrides = nlohmann::json::parse(world->overrides).get<std::vector<std::string>>();
+  setup.servo_overrides = nlohmann::json::parse(world->servo_overrides).get<std::vector<std::string>>();
   setup.pooled_from = o.runs;
   std::vector<evaluation::Trial> pooled = evaluation::poolTrials(runs, setup.duplicates_dropped);
   for (evaluation::Trial& t : pooled) {
     t.command = evaluation::reproduceCommand(t.scenario, t.seed, setup.conditions, setup.trocar_following,
-                                             setup.breathing_compensation, setup.overrides);
+                                             setup.breathing_compensation, setup.overrides, setup.servo_overrides);
   }
   for (scenario::Kind k : scenario::allKinds()) {  // the scenarios' own order, then any other names
     if (names.erase(std::string(scenario::name(k)))) setup.scenarios.emplace_back(scenario::name(k));
@@ -486,8 +506,12 @@ const Command evaluate_command{
       app.add_flag("--breathing-compensation", o->breathing_compensation,
                    "run every trial with respiratory compensation (pivot scenario --breathing-compensation)");
       app.add_option("--set", o->overrides, "override one condition in every trial, e.g. --set patient.port_amplitude_m=0.003 (repeatable)");
+      app.add_option("--servo-set", o->servo_overrides,
+                     "override one servo parameter in every trial (pivot scenario --servo-set), e.g. --servo-set "
+                     "trocar_follower.dead_band_n=0.1 (repeatable)");
       app.add_flag("--resume", o->resume,
-                   "keep the trials an earlier run into --out already finished (same conditions, following, overrides) "
+                   "keep the trials an earlier run into --out already finished (same conditions, following, compensation, "
+                   "overrides, servo overrides) "
                    "and run only the rest");
       app.add_option("--trial-timeout", o->trial_timeout_s, "wall-clock seconds before a trial is killed and counted as failed")
           ->check(finiteIn(1.0, 86400.0))

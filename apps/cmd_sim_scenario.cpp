@@ -4,6 +4,8 @@
 
 #include "scenario.hpp"
 
+#include <pivot/servo/session_config.hpp>
+
 #if PIVOT_HAVE_DDS
 #include <pivot/dds/backends.hpp>
 #endif
@@ -32,6 +34,9 @@ struct ScenarioOptions {
   bool breathing_compensation = false;
   double view_jitter = scenario::Options{}.view_jitter;
   double mpd_final_px = scenario::Options{}.mpd_final_px;
+  std::string servo_file;
+  std::vector<std::string> servo_overrides;
+  bool print_servo_params = false;
   bool dds = false;      ///< the simulator in a child process (pivot sim-serve), reached only through DDS
   int dds_domain = -1;   ///< its DDS domain (default ROS_DOMAIN_ID or 0)
 };
@@ -56,6 +61,14 @@ int runScenario(const ScenarioOptions& o) {
   options.breathing_compensation = o.breathing_compensation;
   options.view_jitter = o.view_jitter;
   options.mpd_final_px = o.mpd_final_px;
+  options.servo_params_file = o.servo_file;
+  options.servo_overrides = o.servo_overrides;
+  // A bad servo parameter is an error before anything runs.
+  const servo::SessionParams session = scenario::sessionParams(options);
+  if (o.print_servo_params) {
+    std::cout << servo::toYaml(session);
+    return 0;
+  }
 #if PIVOT_HAVE_DDS
   if (o.dds) {
     options.make_backends = [o](const runtime::BackendRequest& request) {
@@ -122,6 +135,9 @@ const Command scenario_command{
       app.add_option("--conditions", o->conditions, "the simulated world: ideal, realistic (default), harsh, or a conditions YAML file")
           ->capture_default_str();
       app.add_option("--set", o->overrides, "override one condition, e.g. --set patient.breathing_rate_per_min=15 (repeatable)");
+      addServoParamOptions(app, o->servo_file, o->servo_overrides);
+      app.add_flag("--print-servo-params", o->print_servo_params,
+                   "print the servo's parameters (YAML, every key --servo and --servo-set take) with the options given, and exit");
       app.add_flag("--no-figures", o->no_figures, "skip the PNG figures");
       app.add_flag("--quiet", o->quiet, "no progress lines");
 #if PIVOT_HAVE_DDS

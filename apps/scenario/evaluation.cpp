@@ -253,6 +253,7 @@ std::string summaryJson(const std::vector<Trial>& trials, const EvaluationSetup&
                       {"seed0", setup.seed0},
                       {"jobs", setup.jobs},
                       {"overrides", setup.overrides},
+                      {"servo_overrides", setup.servo_overrides},
                       {"command", setup.command_line},
                       {"wall_time_s", setup.wall_time_s},
                       {"resumed_trials", setup.resumed_trials},
@@ -381,7 +382,9 @@ std::string reportMarkdown(const std::vector<Trial>& trials, const EvaluationSet
   std::ostringstream s;
   s << "# pivot evaluate: " << setup.trials_per_scenario << " trials per scenario, conditions `" << setup.conditions
     << "`, trocar following " << (setup.trocar_following ? "on" : "off") << ", breathing compensation "
-    << (setup.breathing_compensation ? "on" : "off") << "\n\n";
+    << (setup.breathing_compensation ? "on" : "off");
+  for (const std::string& a : setup.servo_overrides) s << ", `" << a << "`";
+  s << "\n\n";
   if (!setup.pooled_from.empty()) {
     std::uint64_t lo = trials.empty() ? 0 : trials.front().seed, hi = lo;
     for (const Trial& t : trials) {
@@ -446,11 +449,13 @@ std::string shellQuoted(const std::string& s) {
 
 std::string reproduceCommand(const std::string& scenario, std::uint64_t seed, const std::string& conditions,
                              bool trocar_following, bool breathing_compensation,
-                             const std::vector<std::string>& overrides) {
+                             const std::vector<std::string>& overrides,
+                             const std::vector<std::string>& servo_overrides) {
   std::string c = "pivot scenario " + scenario + " --seed " + std::to_string(seed) + " --conditions " + shellQuoted(conditions);
   if (trocar_following) c += " --trocar-following";
   if (breathing_compensation) c += " --breathing-compensation";
   for (const std::string& a : overrides) c += " --set " + shellQuoted(a);
+  for (const std::string& a : servo_overrides) c += " --servo-set " + shellQuoted(a);
   return c + " --out results/";
 }
 

@@ -54,6 +54,7 @@ struct EvaluationSetup {
   int jobs = 1;
   std::vector<std::string> scenarios;
   std::vector<std::string> overrides;  ///< the --set overrides every trial ran with
+  std::vector<std::string> servo_overrides;  ///< the --servo-set overrides every trial ran with
   std::string command_line;    ///< how evaluate was called
   double wall_time_s = 0.0;    ///< this run of the evaluation
   int resumed_trials = 0;      ///< trials taken over from an earlier run of the same folder (--resume)
@@ -64,10 +65,11 @@ struct EvaluationSetup {
 /// @p s quoted for a POSIX shell when it needs it (spaces, quotes, metacharacters).
 std::string shellQuoted(const std::string& s);
 /// The command that reproduces one trial: `pivot scenario NAME --seed S --conditions C [--trocar-following]
-/// [--breathing-compensation] [--set A]… --out results/`.
+/// [--breathing-compensation] [--set A]… [--servo-set B]… --out results/`.
 std::string reproduceCommand(const std::string& scenario, std::uint64_t seed, const std::string& conditions,
                              bool trocar_following, bool breathing_compensation,
-                             const std::vector<std::string>& overrides);
+                             const std::vector<std::string>& overrides,
+                             const std::vector<std::string>& servo_overrides = {});
 /// Pools the trials of several runs of the same world: each (scenario, seed) once, from the first run that has
 /// it (runs in the order given, each in its own order); @p duplicates counts the ones left out.
 std::vector<Trial> poolTrials(const std::vector<std::vector<Trial>>& runs, int& duplicates);

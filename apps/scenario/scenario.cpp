@@ -6,6 +6,7 @@
 #include <pivot/robot/endoscope.hpp>
 #include <pivot/runtime/runtime.hpp>
 #include <pivot/sim/backend.hpp>
+#include <pivot/servo/session_config.hpp>
 #include <pivot/sim/conditions.hpp>
 #include <pivot/vision/target_tracker.hpp>
 #include <pivot/vision/camera_model.hpp>
@@ -158,8 +159,9 @@ class Runner {
     m.scenario = name(kind_);
     m.seed = options_.seed;
     m.conditions = options_.conditions;
-    m.trocar_following = options_.trocar_following;
-    m.breathing_compensation = options_.breathing_compensation;
+    m.trocar_following = runtime_.session().params().trocar_following;
+    m.breathing_compensation = runtime_.session().params().breathing_compensation.enabled;
+    m.servo_params_yaml = servo::toYaml(runtime_.session().params());
     m.breath_period_s = breath_period_s_;
     runtime_.start();
 
@@ -325,15 +327,6 @@ class Runner {
     }
     if (!b.world) throw std::runtime_error("the scenario needs a simulated world (ground truth and scene controls)");
     return b;
-  }
-
-  static servo::SessionParams sessionParams(const Options& o) {
-    servo::SessionParams p;
-    p.homography.detector = vision::detectorFromName(o.detector);
-    p.trocar_following = o.trocar_following;
-    p.breathing_compensation.enabled = o.breathing_compensation;
-    p.mpd_final_px = o.mpd_final_px;
-    return p;
   }
 
   static runtime::RuntimeOptions runtimeOptions(const Options& o) {
@@ -587,6 +580,17 @@ nlohmann::json metricsJson(const Metrics& m) {
 
 }  // namespace
 
+servo::SessionParams sessionParams(const Options& o) {
+  servo::SessionParams p;
+  p.homography.detector = vision::detectorFromName(o.detector);
+  p.trocar_following = o.trocar_following;
+  p.breathing_compensation.enabled = o.breathing_compensation;
+  p.mpd_final_px = o.mpd_final_px;
+  if (!o.servo_params_file.empty()) servo::applySessionParamsFile(p, o.servo_params_file);
+  for (const std::string& assignment : o.servo_overrides) servo::applySessionParamOverride(p, assignment);
+  return p;
+}
+
 std::string metricsJsonText(const Metrics& m) { return metricsJson(m).dump(2) + "\n"; }
 
 namespace {
@@ -600,6 +604,7 @@ void writeText(const fs::path& path, const std::string& text) {
 void writeResults(const Metrics& m, const fs::path& dir, bool figures) {
   fs::create_directories(dir);
   writeText(dir / "metrics.json", metricsJsonText(m));
+  writeText(dir / "servo_params.yaml", m.servo_params_yaml);
   nlohmann::json run = {{"failure", m.failure},
                         {"path_length", m.path_length},
                         {"wall_time_s", m.wall_time_s},

@@ -41,6 +41,11 @@ struct Options {
   std::string conditions = "realistic";
   std::vector<std::string> condition_overrides;  ///< "section.field=value"
   std::string detector = "sift";      ///< sift | orb | akaze
+  /// The servo's parameters (servo/session_config.hpp): a YAML file, then `key=value` overrides, applied
+  /// over the options of this struct (so they win over trocar_following, breathing_compensation,
+  /// mpd_final_px and detector). Empty: the defaults.
+  std::string servo_params_file;
+  std::vector<std::string> servo_overrides;
   std::string out_dir;                ///< results go to out_dir/<name>/; empty: nothing written
   bool write_figures = true;
   double servo_timeout_s = 40.0;      ///< simulated seconds before a servo counts as failed
@@ -93,6 +98,8 @@ struct Metrics {
   double wall_force_max_n = 0, wall_force_mean_n = 0;       ///< force on the abdominal wall, during the servo
   bool trocar_following = false;
   bool breathing_compensation = false;
+  /// The servo's parameters of the run (servo::toYaml), written to servo_params.yaml beside metrics.json.
+  std::string servo_params_yaml;
   double final_mpd_mean_px = -1, final_mpd_std_px = 0;      ///< over the frames confirming convergence
   double final_paper_mpd_mean_px = -1, final_paper_mpd_std_px = 0;  ///< the paper's MPD, same frames
   /// Convergence over a breath (docs/method.md §periodic-convergence): the MPD to the target view of the
@@ -134,6 +141,10 @@ std::string metricsJsonText(const Metrics& m);
 
 /// Runs one scenario; writes metrics.json, timeseries.csv and figures when options.out_dir is set.
 /// @throws std::runtime_error if the simulator cannot be built or results cannot be written.
+/// The servo's parameters a run of @p options uses. @throws servo::SessionConfigError for a bad file or
+/// override, vision::… for an unknown detector.
+servo::SessionParams sessionParams(const Options& options);
+
 Metrics run(Kind kind, const Options& options);
 
 /// The summary table (Markdown) of several runs next to the paper's figures.

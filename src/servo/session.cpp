@@ -1,5 +1,6 @@
 #include <pivot/servo/session.hpp>
 #include <pivot/servo/task_filter.hpp>
+#include <pivot/servo/breathing_compensator.hpp>
 
 #include <pivot/robot/kinematics.hpp>
 
@@ -87,7 +88,38 @@ control::RcmControllerParams scaledControllerParams(const SessionParams& p) {
   return c;
 }
 
+/// The session's own checks (ServoSession's constructor): the sub-objects check theirs when built.
+std::string sessionChecks(const SessionParams& p) {
+  if (!(p.mpd_final_px > 0) || !std::isfinite(p.mpd_final_px)) return "mpd_final_px must be > 0";
+  if (!(p.mpd_intermediate_px >= p.mpd_final_px) || !std::isfinite(p.mpd_intermediate_px)) {
+    return "mpd_intermediate_px must be >= mpd_final_px";
+  }
+  if (!(p.hold_after_s > 0) || !std::isfinite(p.hold_after_s)) return "hold_after_s must be > 0";
+  if (!(p.abort_after_s >= p.hold_after_s) || !std::isfinite(p.abort_after_s)) return "abort_after_s must be >= hold_after_s";
+  if (!(p.rcm_fault_bound_m > 0) || !std::isfinite(p.rcm_fault_bound_m)) return "rcm_fault_bound_m must be > 0";
+  if (p.final_confirm_frames < 1) return "final_confirm_frames must be >= 1";
+  if (!(p.manual_twist_timeout_s > 0) || !std::isfinite(p.manual_twist_timeout_s)) return "manual_twist_timeout_s must be > 0";
+  if (p.moving_average_length < 1) return "moving_average_length must be >= 1";
+  if (!(p.unverified_edge_cost >= 1.0)) return "unverified_edge_cost must be >= 1";
+  if (!(p.ventilator_timeout_periods > 0) || !std::isfinite(p.ventilator_timeout_periods)) {
+    return "ventilator_timeout_periods must be > 0";
+  }
+  return "";
+}
+
 }  // namespace
+
+std::string validateSessionParams(const SessionParams& p) {
+  if (std::string error = sessionChecks(p); !error.empty()) return error;
+  if (std::string error = p.controller.validate(); !error.empty()) return "controller." + error;
+  if (std::string error = p.trocar_follower.validate(); !error.empty()) return "trocar_follower." + error;
+  try {
+    BreathingCompensator check(p.breathing_compensation);
+  } catch (const std::invalid_argument& e) {
+    return e.what();
+  }
+  return "";
+}
 
 struct ServoSession::Impl {
   Impl(const robot::RobotModel& m, const robot::EndoscopeLinks& s, const vision::CameraModel& camera,
@@ -105,11 +137,8 @@ struct ServoSession::Impl {
         kin(m),
         link_i(m.linkId(s.link_i)),
         link_optical(m.linkId(s.link_optical)) {
-    if (p.mpd_final_px <= 0 || p.mpd_intermediate_px < p.mpd_final_px || p.hold_after_s <= 0 ||
-        p.abort_after_s < p.hold_after_s || p.rcm_fault_bound_m <= 0 || p.final_confirm_frames < 1 ||
-        p.manual_twist_timeout_s <= 0 || p.moving_average_length < 1 || !(p.unverified_edge_cost >= 1.0) ||
-        !(p.ventilator_timeout_periods > 0)) {
-      throw std::invalid_argument("invalid servo session parameters (thresholds, timeouts or filter length)");
+    if (const std::string error = sessionChecks(p); !error.empty()) {
+      throw std::invalid_argument("invalid servo session parameters: " + error);
     }
     hold_q.setZero(m.nq());
     follower_in.J_i.setZero(6, m.nq());

@@ -3,6 +3,8 @@
 
 #include <yaml-cpp/yaml.h>
 
+#include "../common/param_table.hpp"
+
 #include <algorithm>
 #include <cmath>
 #include <filesystem>
@@ -10,22 +12,14 @@
 #include <limits>
 #include <numbers>
 #include <sstream>
-#include <variant>
 
 namespace pivot::sim {
 namespace {
 
-/// One field: where it lives, its valid range.
-struct Field {
-  std::string section;  // "" for top level
-  std::string key;
-  std::variant<double*, int*, bool*, std::string*, std::uint64_t*> value;
-  double lower = 0.0;
-  double upper = std::numeric_limits<double>::infinity();
-};
+using ::pivot::detail::ParamField;
 
 /// The one table of fields: loading, overriding and printing all go through it.
-std::vector<Field> fields(Conditions& c) {
+std::vector<ParamField> fields(Conditions& c) {
   const double inf = std::numeric_limits<double>::infinity();
   auto& a = c.arm;
   auto& p = c.patient;
@@ -68,88 +62,14 @@ std::vector<Field> fields(Conditions& c) {
   };
 }
 
-std::string fullName(const Field& f) { return f.section.empty() ? f.key : f.section + "." + f.key; }
-
-Field* find(std::vector<Field>& table, const std::string& section, const std::string& key) {
-  for (auto& f : table)
-    if (f.section == section && f.key == key) return &f;
-  return nullptr;
-}
-
-double parseNumber(const std::string& name, const std::string& text) {
-  std::size_t used = 0;
-  double v = 0.0;
+/// Runs @p f, turning a parameter error into a ConditionsError.
+template <typename F>
+void guarded(F&& f) {
   try {
-    v = std::stod(text, &used);
-  } catch (const std::exception&) {
-    used = 0;
+    f();
+  } catch (const ::pivot::detail::ParamError& e) {
+    throw ConditionsError(std::string("conditions: ") + e.what());
   }
-  while (used < text.size() && std::isspace(static_cast<unsigned char>(text[used]))) ++used;
-  if (text.empty() || used != text.size() || !std::isfinite(v)) {
-    throw ConditionsError("conditions: " + name + " = '" + text + "' is not a number");
-  }
-  return v;
-}
-
-/// Parses @p text into the field, checking its range.
-void assign(const Field& f, const std::string& text) {
-  const std::string name = fullName(f);
-  auto ranged = [&](double v) {
-    if (v < f.lower || v > f.upper) {
-      std::ostringstream msg;
-      msg << "conditions: " << name << " = " << text << " is outside [" << f.lower << ", " << f.upper << "]";
-      throw ConditionsError(msg.str());
-    }
-    return v;
-  };
-  std::visit(
-      [&](auto* target) {
-        using T = std::remove_pointer_t<decltype(target)>;
-        if constexpr (std::is_same_v<T, double>) {
-          *target = ranged(parseNumber(name, text));
-        } else if constexpr (std::is_same_v<T, int>) {
-          const double v = ranged(parseNumber(name, text));
-          if (v != std::floor(v)) throw ConditionsError("conditions: " + name + " must be an integer");
-          *target = static_cast<int>(v);
-        } else if constexpr (std::is_same_v<T, std::uint64_t>) {
-          const double v = parseNumber(name, text);
-          if (v < 0 || v != std::floor(v) || v > 9.0e15) {
-            throw ConditionsError("conditions: " + name + " must be a non-negative integer");
-          }
-          *target = static_cast<std::uint64_t>(v);
-        } else if constexpr (std::is_same_v<T, bool>) {
-          if (text == "true" || text == "1" || text == "on") {
-            *target = true;
-          } else if (text == "false" || text == "0" || text == "off") {
-            *target = false;
-          } else {
-            throw ConditionsError("conditions: " + name + " = '" + text + "' is not true/false");
-          }
-        } else {
-          *target = text;
-        }
-      },
-      f.value);
-}
-
-std::string valueText(const Field& f) {
-  return std::visit(
-      [](auto* v) -> std::string {
-        using T = std::remove_pointer_t<decltype(v)>;
-        if constexpr (std::is_same_v<T, bool>) {
-          return *v ? "true" : "false";
-        } else if constexpr (std::is_same_v<T, std::string>) {
-          return "\"" + *v + "\"";
-        } else if constexpr (std::is_same_v<T, double>) {
-          std::ostringstream s;
-          s.precision(9);
-          s << *v;
-          return s.str();
-        } else {
-          return std::to_string(*v);
-        }
-      },
-      f.value);
 }
 
 std::string conditionsDirectory() { return robot::modelsDirectory() + "/conditions"; }
@@ -166,41 +86,15 @@ void applyConditionsYaml(Conditions& conditions, const std::string& yaml_text) {
   if (root.IsNull()) return;
   if (!root.IsMap()) throw ConditionsError("conditions: the YAML must be a map (sections arm, patient, image)");
   Conditions result = conditions;  // all or nothing
-  std::vector<Field> table = fields(result);
-  auto scalar = [](const YAML::Node& node, const std::string& name) {
-    if (!node.IsScalar()) throw ConditionsError("conditions: " + name + " must be a single value");
-    return node.Scalar();
-  };
-  for (const auto& entry : root) {
-    const std::string key = entry.first.as<std::string>();
-    if (entry.second.IsMap()) {
-      for (const auto& sub : entry.second) {
-        const std::string field = sub.first.as<std::string>();
-        const Field* f = find(table, key, field);
-        if (!f) throw ConditionsError("conditions: unknown field '" + key + "." + field + "'");
-        assign(*f, scalar(sub.second, key + "." + field));
-      }
-    } else {
-      const Field* f = find(table, "", key);
-      if (!f) throw ConditionsError("conditions: unknown field or section '" + key + "'");
-      assign(*f, scalar(entry.second, key));
-    }
-  }
+  std::vector<ParamField> table = fields(result);
+  guarded([&] { ::pivot::detail::applyYaml(table, root, "sections arm, patient, image"); });
   conditions = std::move(result);
 }
 
 void applyConditionOverride(Conditions& conditions, const std::string& assignment) {
-  const auto eq = assignment.find('=');
-  if (eq == std::string::npos) throw ConditionsError("conditions: override '" + assignment + "' is not field=value");
-  const std::string name = assignment.substr(0, eq), value = assignment.substr(eq + 1);
-  const auto dot = name.find('.');
-  const std::string section = dot == std::string::npos ? "" : name.substr(0, dot);
-  const std::string key = dot == std::string::npos ? name : name.substr(dot + 1);
   Conditions result = conditions;
-  std::vector<Field> table = fields(result);
-  const Field* f = find(table, section, key);
-  if (!f) throw ConditionsError("conditions: unknown field '" + name + "'");
-  assign(*f, value);
+  std::vector<ParamField> table = fields(result);
+  guarded([&] { ::pivot::detail::applyOverride(table, assignment); });
   conditions = std::move(result);
 }
 
@@ -228,16 +122,7 @@ Conditions loadConditions(const std::string& name_or_path) {
 
 std::string toYaml(const Conditions& conditions) {
   Conditions copy = conditions;
-  std::ostringstream out;
-  std::string section;
-  for (const auto& f : fields(copy)) {
-    if (f.section != section) {
-      section = f.section;
-      out << section << ":\n";
-    }
-    out << (section.empty() ? "" : "  ") << f.key << ": " << valueText(f) << "\n";
-  }
-  return out.str();
+  return ::pivot::detail::tableYaml(fields(copy));
 }
 
 std::vector<std::string> conditionNames() {

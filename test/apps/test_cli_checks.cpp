@@ -89,6 +89,34 @@ TEST_F(CliChecks, NonFiniteNumbersAreRefusedNamingTheOption) {
   }
 }
 
+// The servo's parameters (--servo FILE, --servo-set KEY=VALUE) on every command that runs a servo: a bad
+// name, value or file is an error naming it before anything runs (gui and run would otherwise start a
+// simulator or wait for an arm); the effective parameters print back as YAML.
+TEST_F(CliChecks, ServoParametersAreCheckedBeforeAnythingRuns) {
+  std::ofstream(path("servo.yaml")) << "trocar_follower:\n  dead_band_n: 0.05\nmpd_final_px: 1.2\n";
+  std::ofstream(path("bad.yaml")) << "trocar_follower:\n  dead_band: 0.05\n";
+  const CliRun printed = pivot("scenario any-to-any --trocar-following --servo " + path("servo.yaml") +
+                               " --servo-set breathing_compensation.gate_fraction=0.3 --print-servo-params");
+  EXPECT_EQ(printed.exit_code, 0) << printed.output;
+  for (const char* line : {"trocar_following: true", "  dead_band_n: 0.05", "mpd_final_px: 1.2", "  gate_fraction: 0.3"}) {
+    EXPECT_NE(printed.output.find(line), std::string::npos) << line << "\n" << printed.output;
+  }
+  for (const auto& [command, message] : std::vector<std::pair<std::string, std::string>>{
+           {"scenario any-to-any --servo-set trocar_follower.dead_band=1", "unknown field 'trocar_follower.dead_band'"},
+           {"scenario any-to-any --servo-set mpd_final_px=x", "mpd_final_px = 'x' is not a number"},
+           {"scenario any-to-any --servo " + path("bad.yaml"), path("bad.yaml") + ": servo parameters: unknown field"},
+           {"scenario any-to-any --servo " + path("missing.yaml"), "--servo"},
+           {"evaluate --trials 1 --out " + path("ev") + " --servo-set controller.Kp=1", "controller.Kp needs 7 values"},
+           {"gui --port 0 --servo-set mpd_intermediate_px=0.5", "mpd_intermediate_px must be >= mpd_final_px"},
+           {"run --robot lbr --camera ros2 --wait 0.2 --servo-set abort_after_s=0.1", "abort_after_s must be >= hold_after_s"}}) {
+    if (command.rfind("run ", 0) == 0 && pivot("run --help").exit_code != 0) continue;  // a build without DDS has no `run`
+    const CliRun run = pivot(command);
+    EXPECT_NE(run.exit_code, 0) << command;
+    EXPECT_NE(run.output.find(message), std::string::npos) << command << "\n" << run.output;
+  }
+  EXPECT_FALSE(fs::exists(path("ev/trials")));  // evaluate refused before making its folder
+}
+
 // Why: "`sim-render --save-mjcf missing/dir/x` exits 0 having written nothing".
 TEST_F(CliChecks, SaveToAMissingFolderFails) {
   const CliRun run = pivot("sim-render --out " + path("frame.png") + " --save-mjcf " + path("missing/dir/x.xml"));

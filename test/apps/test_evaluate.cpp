@@ -67,6 +67,9 @@ TEST(Evaluate, TwoTrialsOfTheShortestScenarioWriteEveryOutput) {
     EXPECT_GT(fs::file_size(dir / png), 1000u) << png;
   }
   EXPECT_TRUE(fs::exists(dir / "trials" / "any-to-any_3" / "any-to-any" / "metrics.json"));
+  // The servo's parameters of the trial, beside its metrics (the defaults here).
+  EXPECT_NE(read(dir / "trials" / "any-to-any_3" / "any-to-any" / "servo_params.yaml").find("mpd_final_px: 1.5\n"), std::string::npos);
+  EXPECT_EQ(summary["servo_overrides"], nlohmann::json::array());
 
   // --resume with nothing left to run keeps every trial as it was; another world is refused, nothing lost.
   const std::string again = "evaluate --trials 2 --jobs 2 --scenarios any-to-any --seed0 3 --resume --out '" + dir.string() + "'";
@@ -83,6 +86,12 @@ TEST(Evaluate, TwoTrialsOfTheShortestScenarioWriteEveryOutput) {
   EXPECT_EQ(compensated.exit_code, 1);
   EXPECT_NE(compensated.output.find("was run with breathing compensation off, this run has on"), std::string::npos)
       << compensated.output;
+  EXPECT_EQ(read(dir / "trials.csv"), csv);
+  const CliRun tuned = pivot(again + " --conditions ideal --servo-set trocar_follower.dead_band_n=0.1");
+  EXPECT_EQ(tuned.exit_code, 1);
+  EXPECT_NE(tuned.output.find("was run with servo overrides [], this run has [\"trocar_follower.dead_band_n=0.1\"]"),
+            std::string::npos)
+      << tuned.output;
   EXPECT_EQ(read(dir / "trials.csv"), csv);
   // A narrower run would rewrite the outputs without the trials it leaves out: refused, nothing lost.
   const CliRun narrower = pivot("evaluate --trials 1 --jobs 2 --scenarios any-to-any --seed0 3 --resume --conditions ideal --out '" +

@@ -171,6 +171,11 @@ struct SessionParams {
   double ventilator_timeout_periods = 2.0;
 };
 
+/// Empty when @p params is valid, else the first problem: the session's own checks (thresholds, timeouts,
+/// filter length), the controller's (RcmControllerParams::validate), the trocar follower's and the
+/// breathing compensation's. ServoSession refuses parameters for which this is not empty.
+std::string validateSessionParams(const SessionParams& params);
+
 class ServoSession {
  public:
   /// @param model   chain world → optical frame of @p scope (the controller's robot)
