@@ -4,8 +4,6 @@
 // --camera-info. pivot publishes its status on rt/pivot/status at the camera rate and takes capture /
 // execute / stop / clear_fault requests on rt/pivot/* (README, "pivot on the bus").
 #include "cli_checks.hpp"
-
-#include <pivot/servo/session_config.hpp>
 #include "command.hpp"
 #if PIVOT_HAVE_GUI
 #include "gui/http_server.hpp"
@@ -19,6 +17,7 @@
 #include <pivot/dds/ventilator_backend.hpp>
 #include <pivot/robot/endoscope.hpp>
 #include <pivot/runtime/runtime.hpp>
+#include <pivot/servo/session_config.hpp>
 #if PIVOT_HAVE_SIM
 #include <pivot/sim/backend.hpp>
 #endif
@@ -83,8 +82,7 @@ int runRun(const RunOptions& o) {
   servo::SessionParams session;
   session.trocar_following = o.trocar_following;
   session.breathing_compensation.enabled = o.breathing_compensation;
-  if (!o.servo_file.empty()) servo::applySessionParamsFile(session, o.servo_file);
-  for (const std::string& a : o.servo_overrides) servo::applySessionParamOverride(session, a);
+  servo::applySessionParamsConfig(session, o.servo_file, o.servo_overrides);
   const std::string camera_scheme = runtime::splitBackendName(o.camera).first;
   if ((camera_scheme == "video" || camera_scheme == "v4l2") && o.camera_info.empty()) {
     std::cerr << "pivot run: --camera " << o.camera << " needs --camera-info YAML (the calibration of its frames)\n";

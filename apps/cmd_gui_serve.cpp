@@ -1,10 +1,10 @@
 // `pivot gui`: the surgeon's browser interface (issue 7) on the simulator, served over HTTP.
 #include "cli_checks.hpp"
-
-#include <pivot/servo/session_config.hpp>
 #include "command.hpp"
 #include "gui/http_server.hpp"
 #include "gui/live_system.hpp"
+
+#include <pivot/servo/session_config.hpp>
 
 #include <atomic>
 #include <chrono>
@@ -52,8 +52,7 @@ int runGui(const GuiOptions& options) {
   live_options.backend_options["conditions"] = options.conditions;
   live_options.session.trocar_following = options.trocar_following;
   live_options.session.breathing_compensation.enabled = options.breathing_compensation;
-  if (!options.servo_file.empty()) servo::applySessionParamsFile(live_options.session, options.servo_file);
-  for (const std::string& a : options.servo_overrides) servo::applySessionParamOverride(live_options.session, a);
+  servo::applySessionParamsConfig(live_options.session, options.servo_file, options.servo_overrides);
   gui::LiveSystem system(live_options);
   gui::GuiServer server(system, server_options);
   server.listen();  // a port in use is an error before anything moves (no SO_REUSEPORT)

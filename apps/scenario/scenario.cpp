@@ -586,8 +586,7 @@ servo::SessionParams sessionParams(const Options& o) {
   p.trocar_following = o.trocar_following;
   p.breathing_compensation.enabled = o.breathing_compensation;
   p.mpd_final_px = o.mpd_final_px;
-  if (!o.servo_params_file.empty()) servo::applySessionParamsFile(p, o.servo_params_file);
-  for (const std::string& assignment : o.servo_overrides) servo::applySessionParamOverride(p, assignment);
+  servo::applySessionParamsConfig(p, o.servo_params_file, o.servo_overrides);
   return p;
 }
 

@@ -153,9 +153,15 @@ inline std::string fieldText(const ParamField& f) {
       f.value);
 }
 
-/// Applies a YAML map of `key: value` and `section: {key: value}` to the table's storage. What a field
-/// takes: a scalar, or for a vector a sequence of scalars.
-inline void applyYaml(std::vector<ParamField>& table, const YAML::Node& root, const std::string& sections_hint) {
+/// Parses @p yaml_text, a map of `key: value` and `section: {key: value}`, into the table's storage (empty text
+/// changes nothing). What a field takes: a scalar, or for a vector a sequence of scalars.
+inline void applyYaml(std::vector<ParamField>& table, const std::string& yaml_text, const std::string& sections_hint) {
+  YAML::Node root;
+  try {
+    root = YAML::Load(yaml_text);
+  } catch (const YAML::Exception& e) {
+    throw ParamError(std::string("not valid YAML: ") + e.what());
+  }
   if (root.IsNull()) return;
   if (!root.IsMap()) throw ParamError("the YAML must be a map (" + sections_hint + ")");
   auto text = [](const ParamField& f, const YAML::Node& node) {

@@ -1,6 +1,5 @@
 #include <pivot/servo/session.hpp>
 #include <pivot/servo/task_filter.hpp>
-#include <pivot/servo/breathing_compensator.hpp>
 
 #include <pivot/robot/kinematics.hpp>
 

@@ -92,14 +92,8 @@ void transact(SessionParams& params, Change&& change) {
 }  // namespace
 
 void applySessionParamsYaml(SessionParams& params, const std::string& yaml_text) {
-  YAML::Node root;
-  try {
-    root = YAML::Load(yaml_text);
-  } catch (const YAML::Exception& e) {
-    throw SessionConfigError(std::string("servo parameters: not valid YAML: ") + e.what());
-  }
   transact(params, [&](std::vector<ParamField>& table) {
-    ::pivot::detail::applyYaml(table, root, "top-level keys and sections controller, trocar_follower, breathing_compensation");
+    ::pivot::detail::applyYaml(table, yaml_text, "top-level keys and sections controller, trocar_follower, breathing_compensation");
   });
 }
 
@@ -117,6 +111,11 @@ void applySessionParamsFile(SessionParams& params, const std::string& path) {
   } catch (const SessionConfigError& e) {
     throw SessionConfigError(path + ": " + e.what());
   }
+}
+
+void applySessionParamsConfig(SessionParams& params, const std::string& file, const std::vector<std::string>& overrides) {
+  if (!file.empty()) applySessionParamsFile(params, file);
+  for (const std::string& assignment : overrides) applySessionParamOverride(params, assignment);
 }
 
 std::string toYaml(const SessionParams& params) {

@@ -1,8 +1,6 @@
 #include <pivot/robot/endoscope.hpp>
 #include <pivot/sim/conditions.hpp>
 
-#include <yaml-cpp/yaml.h>
-
 #include "../common/param_table.hpp"
 
 #include <algorithm>
@@ -77,17 +75,9 @@ std::string conditionsDirectory() { return robot::modelsDirectory() + "/conditio
 }  // namespace
 
 void applyConditionsYaml(Conditions& conditions, const std::string& yaml_text) {
-  YAML::Node root;
-  try {
-    root = YAML::Load(yaml_text);
-  } catch (const YAML::Exception& e) {
-    throw ConditionsError(std::string("conditions: not valid YAML: ") + e.what());
-  }
-  if (root.IsNull()) return;
-  if (!root.IsMap()) throw ConditionsError("conditions: the YAML must be a map (sections arm, patient, image)");
   Conditions result = conditions;  // all or nothing
   std::vector<ParamField> table = fields(result);
-  guarded([&] { ::pivot::detail::applyYaml(table, root, "sections arm, patient, image"); });
+  guarded([&] { ::pivot::detail::applyYaml(table, yaml_text, "sections arm, patient, image"); });
   conditions = std::move(result);
 }
 

@@ -31,6 +31,10 @@ void applySessionParamOverride(SessionParams& params, const std::string& assignm
 /// message starting with the path.
 void applySessionParamsFile(SessionParams& params, const std::string& path);
 
+/// What the programs' `--servo FILE` and `--servo-set KEY=VALUE` give: @p file (if not empty), then each of
+/// @p overrides in order. @throws SessionConfigError; @p params then holds the steps before the bad one.
+void applySessionParamsConfig(SessionParams& params, const std::string& file, const std::vector<std::string>& overrides);
+
 /// Every configurable parameter of @p params as YAML (loads back to the same values).
 std::string toYaml(const SessionParams& params);
 
