@@ -7,6 +7,7 @@
 #include "evaluation.hpp"
 #include "scenario.hpp"
 
+#include <pivot/servo/session_config.hpp>
 #include <pivot/sim/conditions.hpp>
 
 #include <nlohmann/json.hpp>
@@ -24,6 +25,7 @@
 #include <cstring>
 #include <filesystem>
 #include <fstream>
+#include <iostream>
 #include <map>
 #include <memory>
 #include <optional>
@@ -163,6 +165,9 @@ struct World {
   bool breathing_compensation = false;
   std::string overrides;  // JSON array text
   std::string servo_overrides;  // JSON array text
+  /// The servo's effective parameters (servo::toYaml); empty in records made before summary.json kept them, which
+  /// then cannot be compared (a default changed since is not noticed: legacyWarning).
+  std::string servo_params;
   /// The first setting in which this and @p other differ: {what, this one's, the other's}; none when the same.
   std::optional<std::array<std::string, 3>> difference(const World& other) const {
     const auto onOff = [](bool b) { return std::string(b ? "on" : "off"); };
@@ -178,7 +183,37 @@ struct World {
     if (servo_overrides != other.servo_overrides) {
       return std::array<std::string, 3>{"servo overrides", servo_overrides, other.servo_overrides};
     }
+    if (!servo_params.empty() && !other.servo_params.empty() && servo_params != other.servo_params) {
+      const auto [mine, theirs] = firstDifferentLine(servo_params, other.servo_params);
+      return std::array<std::string, 3>{"servo parameters", "`" + mine + "`", "`" + theirs + "`"};
+    }
     return std::nullopt;
+  }
+  /// Said (stderr) when @p folder's record cannot be compared with this run's servo parameters.
+  static void legacyWarning(const World& earlier, const World& now, const std::string& context, const std::string& folder) {
+    if (earlier.servo_params.empty() != now.servo_params.empty()) {
+      std::cerr << context << ": " << folder << "'s summary.json does not record the servo's parameters (made before "
+                << "it kept them): make sure they are this run's (docs/evaluations/README.md)\n";
+    }
+  }
+
+ private:
+  // The first line in which two YAML texts of servo::toYaml differ, as "section.key: value" ("(none)" past the end).
+  static std::pair<std::string, std::string> firstDifferentLine(const std::string& a, const std::string& b) {
+    std::istringstream sa(a), sb(b);
+    std::string la, lb, section;
+    while (true) {
+      const bool ga = static_cast<bool>(std::getline(sa, la)), gb = static_cast<bool>(std::getline(sb, lb));
+      if (!ga && !gb) return {"(none)", "(none)"};
+      if (!ga || !gb || la != lb) {
+        const auto named = [&](const std::string& l) {
+          if (l.empty()) return std::string("(none)");
+          return l[0] == ' ' ? section + "." + l.substr(l.find_first_not_of(' ')) : l;
+        };
+        return {ga ? named(la) : "(none)", gb ? named(lb) : "(none)"};
+      }
+      if (!la.empty() && la[0] != ' ' && la.back() == ':') section = la.substr(0, la.size() - 1);
+    }
   }
 };
 
@@ -194,7 +229,7 @@ World worldOf(const fs::path& summary, const std::string& context) {
   }
   return {s.value("conditions", std::string("?")), s.value("trocar_following", false),
           s.value("breathing_compensation", false), s.value("overrides", nlohmann::json::array()).dump(),
-          s.value("servo_overrides", nlohmann::json::array()).dump()};
+          s.value("servo_overrides", nlohmann::json::array()).dump(), s.value("servo_params", std::string())};
 }
 
 using TrialKey = std::pair<std::string, std::uint64_t>;  // (scenario, seed): one trial
@@ -203,17 +238,19 @@ TrialKey keyOf(const evaluation::Trial& t) { return {t.scenario, t.seed}; }
 // --resume: the trials of an earlier run into the same folder (its trials.csv) that this run would repeat, when
 // that run had the same conditions, trocar following and overrides; a trial cut short is not in trials.csv and
 // runs again. Each one's folder under trials/ is kept. Nothing to resume from is not an error.
-std::vector<evaluation::Trial> resumedTrials(const EvaluateOptions& o, const fs::path& out, const std::vector<Job>& jobs) {
+std::vector<evaluation::Trial> resumedTrials(const EvaluateOptions& o, const std::string& servo_params_yaml, const fs::path& out,
+                                             const std::vector<Job>& jobs) {
   const fs::path csv = out / "trials.csv", summary = out / "summary.json";
   if (!fs::exists(csv)) return {};
   if (!fs::exists(summary)) throw std::runtime_error("--resume: " + csv.string() + " has no summary.json beside it");
   const World earlier_world = worldOf(summary, "--resume");
   const World now{o.conditions, o.trocar_following, o.breathing_compensation, nlohmann::json(o.overrides).dump(),
-                  nlohmann::json(o.servo_overrides).dump()};
+                  nlohmann::json(o.servo_overrides).dump(), servo_params_yaml};
   if (const auto d = earlier_world.difference(now)) {
     throw std::runtime_error("--resume: " + out.string() + " was run with " + (*d)[0] + " " + (*d)[1] + ", this run has " +
                              (*d)[2] + ": use another --out");
   }
+  World::legacyWarning(earlier_world, now, "--resume", out.string());
   std::vector<evaluation::Trial> earlier;
   try {
     earlier = evaluation::parseTrialsCsv(readFile(csv));
@@ -261,6 +298,7 @@ int runEvaluate(const EvaluateOptions& o) {
     if (names.empty()) throw std::invalid_argument("--scenarios: no scenario named");
   }
   // Bad conditions would fail every child: refuse them here, with the simulator's message.
+  std::string servo_params_yaml;  // the trials' effective servo parameters (summary.json servo_params)
   {
     sim::Conditions c = sim::loadConditions(o.conditions);
     for (const std::string& a : o.overrides) sim::applyConditionOverride(c, a);
@@ -269,7 +307,7 @@ int runEvaluate(const EvaluateOptions& o) {
     trial.trocar_following = o.trocar_following;
     trial.breathing_compensation = o.breathing_compensation;
     trial.servo_overrides = o.servo_overrides;
-    scenario::sessionParams(trial);
+    servo_params_yaml = servo::toYaml(scenario::sessionParams(trial));
   }
   const fs::path out(o.out);
   fs::create_directories(out / "trials");
@@ -285,6 +323,7 @@ int runEvaluate(const EvaluateOptions& o) {
   setup.scenarios = names;
   setup.overrides = o.overrides;
   setup.servo_overrides = o.servo_overrides;
+  setup.servo_params_yaml = servo_params_yaml;
   std::string common;  // the options every trial shares, as typed
   common += " --conditions " + evaluation::shellQuoted(o.conditions);
   if (o.trocar_following) common += " --trocar-following";
@@ -328,7 +367,7 @@ int runEvaluate(const EvaluateOptions& o) {
 
   std::vector<evaluation::Trial> done;
   if (o.resume) {
-    done = resumedTrials(o, out, jobs);
+    done = resumedTrials(o, setup.servo_params_yaml, out, jobs);
     setup.resumed_trials = static_cast<int>(done.size());
     std::set<TrialKey> finished;
     for (const evaluation::Trial& t : done) finished.insert(keyOf(t));
@@ -447,6 +486,9 @@ int runPool(const PoolOptions& o) {
     } else if (const auto d = w.difference(*world)) {
       throw std::runtime_error(run + " was run with " + (*d)[0] + " " + (*d)[1] + ", " + first + " with " + (*d)[2] +
                                ": runs of different worlds are not pooled");
+    } else {
+      World::legacyWarning(*world, w, "evaluate-pool", world->servo_params.empty() ? first : run);
+      if (world->servo_params.empty()) world->servo_params = w.servo_params;
     }
     std::vector<evaluation::Trial> trials;
     try {
@@ -463,6 +505,7 @@ int runPool(const PoolOptions& o) {
   setup.breathing_compensation = world->breathing_compensation;
   setup.overrides = nlohmann::json::parse(world->overrides).get<std::vector<std::string>>();
   setup.servo_overrides = nlohmann::json::parse(world->servo_overrides).get<std::vector<std::string>>();
+  setup.servo_params_yaml = world->servo_params;
   setup.pooled_from = o.runs;
   std::vector<evaluation::Trial> pooled = evaluation::poolTrials(runs, setup.duplicates_dropped);
   for (evaluation::Trial& t : pooled) {

@@ -254,6 +254,7 @@ std::string summaryJson(const std::vector<Trial>& trials, const EvaluationSetup&
                       {"jobs", setup.jobs},
                       {"overrides", setup.overrides},
                       {"servo_overrides", setup.servo_overrides},
+                      {"servo_params", setup.servo_params_yaml},
                       {"command", setup.command_line},
                       {"wall_time_s", setup.wall_time_s},
                       {"resumed_trials", setup.resumed_trials},

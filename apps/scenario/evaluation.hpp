@@ -55,6 +55,9 @@ struct EvaluationSetup {
   std::vector<std::string> scenarios;
   std::vector<std::string> overrides;  ///< the --set overrides every trial ran with
   std::vector<std::string> servo_overrides;  ///< the --servo-set overrides every trial ran with
+  /// The servo's effective parameters every trial ran with (servo::toYaml: defaults, options and overrides); empty
+  /// for records made before summary.json kept them.
+  std::string servo_params_yaml;
   std::string command_line;    ///< how evaluate was called
   double wall_time_s = 0.0;    ///< this run of the evaluation
   int resumed_trials = 0;      ///< trials taken over from an earlier run of the same folder (--resume)

@@ -440,7 +440,14 @@ class Runner {
         s.next_vertex = f.path_index < static_cast<int>(f.path.size()) ? f.path[static_cast<std::size_t>(f.path_index)] : -1;
         s.q = gt.q;
         s.camera_position = gt.T_world_camera.translation();
-        if (target_in_tissue) s.tip_deviation_m = tipDeviation(gt, *target_in_tissue);
+        if (target_in_tissue) {
+          s.tip_deviation_m = tipDeviation(gt, *target_in_tissue);
+          const Eigen::AngleAxisd r(gt.T_world_camera.linear().transpose() * (gt.T_world_tissue * *target_in_tissue).linear());
+          s.rotation_deviation = r.angle() * r.axis();
+        }
+        s.rcm_target = f.p_trocar_world;
+        s.port = gt.p_trocar_world;
+        s.lateral_force_estimate = f.trocar_lateral_force_world;
         samples_.push_back(std::move(s));
         if (f.path_index != last_index) switch_times_.push_back(tele.time_s - t0);
       }
@@ -590,6 +597,30 @@ servo::SessionParams sessionParams(const Options& o) {
   return p;
 }
 
+std::string timeseriesCsvText(const Metrics& m) {
+  std::ostringstream csv;
+  csv << "time_s,rcm_deviation_mm,rcm_deviation_true_mm,wall_force_n,e_vx,e_vy,e_vz,e_wx,e_wy,e_wz,mpd_px,current_vertex,target_vertex,next_vertex";
+  const Eigen::Index joints = m.samples.empty() ? 0 : m.samples.front().q.size();
+  for (Eigen::Index j = 1; j <= joints; ++j) csv << ",q" << j;
+  csv << ",camera_x,camera_y,camera_z,tip_deviation_mm,rotation_deviation_x_mrad,rotation_deviation_y_mrad,rotation_deviation_z_mrad,rcm_target_x,rcm_target_y,rcm_target_z,port_x,port_y,port_z"
+         ",lateral_force_estimate_x,lateral_force_estimate_y,lateral_force_estimate_z\n";
+  csv.precision(9);
+  for (const Sample& s : m.samples) {
+    csv << s.time_s << ',' << 1e3 * s.rcm_deviation_m << ',' << 1e3 * s.rcm_deviation_true_m << ',' << s.wall_force_n;
+    for (int k = 0; k < 6; ++k) csv << ',' << s.task_error[k];
+    csv << ',' << s.mpd_px << ',' << s.current_vertex << ',' << s.target_vertex << ',' << s.next_vertex;
+    for (int j = 0; j < s.q.size(); ++j) csv << ',' << s.q[j];
+    csv << ',' << s.camera_position.x() << ',' << s.camera_position.y() << ',' << s.camera_position.z() << ','
+        << (s.tip_deviation_m >= 0 ? 1e3 * s.tip_deviation_m : -1.0);
+    for (int k = 0; k < 3; ++k) csv << ',' << 1e3 * s.rotation_deviation[k];
+    for (const Eigen::Vector3d* v : {&s.rcm_target, &s.port, &s.lateral_force_estimate}) {
+      csv << ',' << v->x() << ',' << v->y() << ',' << v->z();
+    }
+    csv << '\n';
+  }
+  return csv.str();
+}
+
 std::string metricsJsonText(const Metrics& m) { return metricsJson(m).dump(2) + "\n"; }
 
 namespace {
@@ -611,21 +642,7 @@ void writeResults(const Metrics& m, const fs::path& dir, bool figures) {
                         {"vertex_switch_times_s", m.vertex_switch_times_s}};
   writeText(dir / "run.json", run.dump(2) + "\n");
 
-  std::ostringstream csv;
-  csv << "time_s,rcm_deviation_mm,rcm_deviation_true_mm,wall_force_n,e_vx,e_vy,e_vz,e_wx,e_wy,e_wz,mpd_px,current_vertex,target_vertex,next_vertex";
-  const Eigen::Index joints = m.samples.empty() ? 0 : m.samples.front().q.size();
-  for (Eigen::Index j = 1; j <= joints; ++j) csv << ",q" << j;
-  csv << ",camera_x,camera_y,camera_z,tip_deviation_mm\n";
-  csv.precision(9);
-  for (const Sample& s : m.samples) {
-    csv << s.time_s << ',' << 1e3 * s.rcm_deviation_m << ',' << 1e3 * s.rcm_deviation_true_m << ',' << s.wall_force_n;
-    for (int k = 0; k < 6; ++k) csv << ',' << s.task_error[k];
-    csv << ',' << s.mpd_px << ',' << s.current_vertex << ',' << s.target_vertex << ',' << s.next_vertex;
-    for (int j = 0; j < s.q.size(); ++j) csv << ',' << s.q[j];
-    csv << ',' << s.camera_position.x() << ',' << s.camera_position.y() << ',' << s.camera_position.z() << ','
-        << (s.tip_deviation_m >= 0 ? 1e3 * s.tip_deviation_m : -1.0) << '\n';
-  }
-  writeText(dir / "timeseries.csv", csv.str());
+  writeText(dir / "timeseries.csv", timeseriesCsvText(m));
   for (const auto& [file, image] : m.snapshots) {
     if (!image.empty()) cv::imwrite((dir / file).string(), image);
   }

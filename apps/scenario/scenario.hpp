@@ -82,6 +82,12 @@ struct Sample {
   /// Ground truth: the camera's distance from the pose that gives the target view, in the tissue frame
   /// (as Metrics::tip_deviation_mm); −1 when the target view has no ground truth.
   double tip_deviation_m = -1.0;
+  /// Ground truth: the camera's rotation from that pose, in the camera frame (rotation vector, rad; x, y:
+  /// the view direction, z: roll about the optical axis); zero when the target view has no ground truth.
+  Eigen::Vector3d rotation_deviation = Eigen::Vector3d::Zero();
+  Eigen::Vector3d rcm_target = Eigen::Vector3d::Zero();    ///< the controller's x_trocar (world, m)
+  Eigen::Vector3d port = Eigen::Vector3d::Zero();          ///< ground truth: the true port (world, m)
+  Eigen::Vector3d lateral_force_estimate = Eigen::Vector3d::Zero();  ///< trocar following's estimate (N)
 };
 
 /// The metrics of one scenario, defined as in the paper (§clin_res, Tab. repositioning).
@@ -138,6 +144,8 @@ struct Metrics {
 
 /// metrics.json's content (the keys documented in the README).
 std::string metricsJsonText(const Metrics& m);
+/// timeseries.csv: a header, then one row per Sample (the servo's control steps; columns in README §Scenarios).
+std::string timeseriesCsvText(const Metrics& m);
 
 /// Runs one scenario; writes metrics.json, timeseries.csv and figures when options.out_dir is set.
 /// @throws std::runtime_error if the simulator cannot be built or results cannot be written.

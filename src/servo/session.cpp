@@ -314,6 +314,7 @@ Response ServoSession::initialiseRcm(const JointState& js) {
   // The paper's protocol: the trocar is where the tip is now, λ = 1.
   s.p_trocar = s.kin.linkPose(s.link_optical).translation();
   s.follower.reset(s.p_trocar);
+  s.follower_out = {};
   if (!s.controller.initialise(js.position, 1.0)) return {false, Reason::InvalidJointState};
   s.rcm_initialised = true;
   s.last_valid_q = js.position;
@@ -707,6 +708,7 @@ void ServoSession::feedback(Feedback& f) const {
   f.task_error = s.filter.mean();
   f.rcm_deviation_m = s.rcm_deviation;
   f.p_trocar_world = s.p_trocar;
+  f.trocar_lateral_force_world = s.follower_out.lateral_force_world;
   f.lambda = s.controller.lambda();
   f.time_s = s.now;
   f.rcm_initialised = s.rcm_initialised;

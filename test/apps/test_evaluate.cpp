@@ -70,6 +70,10 @@ TEST(Evaluate, TwoTrialsOfTheShortestScenarioWriteEveryOutput) {
   // The servo's parameters of the trial, beside its metrics (the defaults here).
   EXPECT_NE(read(dir / "trials" / "any-to-any_3" / "any-to-any" / "servo_params.yaml").find("mpd_final_px: 1.5\n"), std::string::npos);
   EXPECT_EQ(summary["servo_overrides"], nlohmann::json::array());
+  // … and the effective parameters in summary.json, which --resume compares.
+  const std::string servo_params = summary["servo_params"].get<std::string>();
+  EXPECT_NE(servo_params.find("trocar_follower:\n"), std::string::npos) << servo_params;
+  EXPECT_NE(servo_params.find("\n  dead_band_n: 0\n"), std::string::npos) << servo_params;
 
   // --resume with nothing left to run keeps every trial as it was; another world is refused, nothing lost.
   const std::string again = "evaluate --trials 2 --jobs 2 --scenarios any-to-any --seed0 3 --resume --out '" + dir.string() + "'";
@@ -93,6 +97,30 @@ TEST(Evaluate, TwoTrialsOfTheShortestScenarioWriteEveryOutput) {
             std::string::npos)
       << tuned.output;
   EXPECT_EQ(read(dir / "trials.csv"), csv);
+  // A record whose effective parameters differ (a default changed between builds) is refused by the first that
+  // differs; one made before summary.json kept them is resumed with a warning.
+  {
+    const std::string kept = read(dir / "summary.json");
+    nlohmann::json edited = nlohmann::json::parse(kept);
+    std::string changed = servo_params;
+    changed.replace(changed.find("  dead_band_n: 0\n"), 17, "  dead_band_n: 0.15\n");
+    edited["servo_params"] = changed;
+    std::ofstream(dir / "summary.json") << edited.dump(2);
+    const CliRun stale = pivot(again + " --conditions ideal");
+    EXPECT_EQ(stale.exit_code, 1);
+    EXPECT_NE(stale.output.find("was run with servo parameters `trocar_follower.dead_band_n: 0.15`, this run has "
+                                "`trocar_follower.dead_band_n: 0`"),
+              std::string::npos)
+        << stale.output;
+    EXPECT_EQ(read(dir / "trials.csv"), csv);
+    edited.erase("servo_params");
+    std::ofstream(dir / "summary.json") << edited.dump(2);
+    const CliRun legacy = pivot(again + " --conditions ideal");
+    EXPECT_EQ(legacy.exit_code, r.exit_code) << legacy.output;
+    EXPECT_NE(legacy.output.find("summary.json does not record the servo's parameters"), std::string::npos) << legacy.output;
+    EXPECT_EQ(read(dir / "trials.csv"), csv);
+    EXPECT_EQ(nlohmann::json::parse(read(dir / "summary.json"))["servo_params"], servo_params);
+  }
   // A narrower run would rewrite the outputs without the trials it leaves out: refused, nothing lost.
   const CliRun narrower = pivot("evaluate --trials 1 --jobs 2 --scenarios any-to-any --seed0 3 --resume --conditions ideal --out '" +
                                 dir.string() + "'");

@@ -6,6 +6,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 
@@ -141,6 +142,34 @@ TEST(Scenario, RealisticWorldAnyToAnyTrocarFollowingAndBreathingCompensation) {
                           "\"tip_deviation_phase_mm\"", "\"breathing_compensation\": false"}) {
     EXPECT_NE(json.find(key), std::string::npos) << key << " missing from\n" << json;
   }
+  // The time series: the follower's target moves and its force estimate is that of the wall (the truth's wall
+  // force, within 0.1 N on average); with the fixed RCM the target stays and the follower estimates nothing.
+  // The camera ends within 10 mrad of the view's orientation (rotation_deviation, ground truth).
+  for (const Metrics* m : {&fixed, &following}) {
+    ASSERT_FALSE(m->samples.empty());
+    double moved = 0.0, estimate_error = 0.0;
+    for (const Sample& s : m->samples) {
+      moved = std::max(moved, (s.rcm_target - m->samples.front().rcm_target).norm());
+      estimate_error += std::abs(s.lateral_force_estimate.norm() - s.wall_force_n) / static_cast<double>(m->samples.size());
+      if (!m->trocar_following) EXPECT_EQ(s.lateral_force_estimate, Eigen::Vector3d::Zero());
+    }
+    if (m->trocar_following) {
+      EXPECT_GT(moved, 1e-4);
+      EXPECT_LT(estimate_error, 0.1);
+    } else {
+      EXPECT_EQ(moved, 0.0);
+    }
+    EXPECT_GT(m->samples.back().port.norm(), 0.0);
+    EXPECT_LT(m->samples.back().rotation_deviation.norm(), 0.01);
+    const std::string csv = timeseriesCsvText(*m);
+    EXPECT_EQ(static_cast<std::size_t>(std::count(csv.begin(), csv.end(), '\n')), m->samples.size() + 1);
+    const std::string header = csv.substr(0, csv.find('\n'));
+    for (const char* column : {"time_s,", ",tip_deviation_mm,", ",rotation_deviation_z_mrad,", ",rcm_target_x,", ",port_z,",
+                               ",lateral_force_estimate_z"}) {
+      EXPECT_NE(header.find(column), std::string::npos) << column << " missing from " << header;
+    }
+  }
+
   // The printed table shows both RCM deviations.
   const std::string table = summaryTable({following});
   EXPECT_NE(table.find("RCM dev. (model, paper)"), std::string::npos);

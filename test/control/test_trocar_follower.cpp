@@ -88,6 +88,7 @@ TEST_F(TrocarFollowerTest, DeadBandAdmittanceAndLimits) {
   const Eigen::Vector3d p0 = rcmPoint(base.x_i, base.x_ip1, 0.9);
   TrocarFollowerParams params;
   params.filter_time_constant_s = 0.0;  // this test looks at one step
+  params.dead_band_n = 0.15;            // the default has none
   TrocarFollower follower(params);
   follower.reset(p0);
   const Eigen::Vector3d direction = lateral(base, Eigen::Vector3d(1, 0.5, 0)).normalized();
@@ -117,6 +118,21 @@ TEST_F(TrocarFollowerTest, DeadBandAdmittanceAndLimits) {
     in.tau_ext = contactJacobian(in).transpose() * (5.0 * (base.x_ip1 - base.x_i).normalized());
     axial.step(in, out);
     EXPECT_EQ(out.status, TrocarFollowerStatus::InDeadBand);
+  }
+  // The default has no dead band: ṗ = K_a F from the smallest force on, and an axial force still moves nothing.
+  {
+    TrocarFollower linear(TrocarFollowerParams{.filter_time_constant_s = 0.0});
+    EXPECT_EQ(linear.params().dead_band_n, 0.0);
+    linear.reset(p0);
+    TrocarFollowerInput in = base;
+    in.tau_ext = contactJacobian(in).transpose() * (0.02 * direction);
+    linear.step(in, out);
+    EXPECT_EQ(out.status, TrocarFollowerStatus::Ok);
+    EXPECT_LT((out.velocity_world - linear.params().admittance_m_per_n_s * 0.02 * direction).norm(), 1e-9);
+    in.tau_ext = contactJacobian(in).transpose() * (5.0 * (base.x_ip1 - base.x_i).normalized());
+    linear.step(in, out);
+    // A millionth of what a lateral 5 N would give (the least squares' ε leaks that much).
+    EXPECT_LT(out.velocity_world.norm(), 1e-6 * linear.params().admittance_m_per_n_s * 5.0);
   }
   // Offset limit: a persistent force walks the target at most max_offset_m.
   for (int k = 0; k < 2000; ++k) stepWith(100.0, out);

@@ -81,6 +81,8 @@ struct Feedback {
   Vector6d task_error = Vector6d::Zero();      ///< filtered e_t' = [e_v; e_ω], camera frame
   double rcm_deviation_m = 0.0;                ///< ‖x_trocar − x_RCM‖ at the last control step (the model's)
   Eigen::Vector3d p_trocar_world = Eigen::Vector3d::Zero();  ///< the RCM target x_trocar (moves with trocar following)
+  /// Trocar following's filtered lateral force estimate (N, world frame; TrocarFollowerOutput); zero when off.
+  Eigen::Vector3d trocar_lateral_force_world = Eigen::Vector3d::Zero();
   double lambda = 1.0;
   double time_s = 0.0;
   bool rcm_initialised = false;
