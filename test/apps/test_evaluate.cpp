@@ -73,7 +73,7 @@ TEST(Evaluate, TwoTrialsOfTheShortestScenarioWriteEveryOutput) {
   // … and the effective parameters in summary.json, which --resume compares.
   const std::string servo_params = summary["servo_params"].get<std::string>();
   EXPECT_NE(servo_params.find("trocar_follower:\n"), std::string::npos) << servo_params;
-  EXPECT_NE(servo_params.find("\n  dead_band_n: 0\n"), std::string::npos) << servo_params;
+  EXPECT_NE(servo_params.find("\n  dead_band_n: 0.15\n"), std::string::npos) << servo_params;
 
   // --resume with nothing left to run keeps every trial as it was; another world is refused, nothing lost.
   const std::string again = "evaluate --trials 2 --jobs 2 --scenarios any-to-any --seed0 3 --resume --out '" + dir.string() + "'";
@@ -103,13 +103,13 @@ TEST(Evaluate, TwoTrialsOfTheShortestScenarioWriteEveryOutput) {
     const std::string kept = read(dir / "summary.json");
     nlohmann::json edited = nlohmann::json::parse(kept);
     std::string changed = servo_params;
-    changed.replace(changed.find("  dead_band_n: 0\n"), 17, "  dead_band_n: 0.15\n");
+    changed.replace(changed.find("  dead_band_n: 0.15\n"), 20, "  dead_band_n: 0\n");
     edited["servo_params"] = changed;
     std::ofstream(dir / "summary.json") << edited.dump(2);
     const CliRun stale = pivot(again + " --conditions ideal");
     EXPECT_EQ(stale.exit_code, 1);
-    EXPECT_NE(stale.output.find("was run with servo parameters `trocar_follower.dead_band_n: 0.15`, this run has "
-                                "`trocar_follower.dead_band_n: 0`"),
+    EXPECT_NE(stale.output.find("was run with servo parameters `trocar_follower.dead_band_n: 0`, this run has "
+                                "`trocar_follower.dead_band_n: 0.15`"),
               std::string::npos)
         << stale.output;
     EXPECT_EQ(read(dir / "trials.csv"), csv);

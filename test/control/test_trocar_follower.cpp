@@ -88,7 +88,7 @@ TEST_F(TrocarFollowerTest, DeadBandAdmittanceAndLimits) {
   const Eigen::Vector3d p0 = rcmPoint(base.x_i, base.x_ip1, 0.9);
   TrocarFollowerParams params;
   params.filter_time_constant_s = 0.0;  // this test looks at one step
-  params.dead_band_n = 0.15;            // the default has none
+  params.dead_band_n = 0.15;            // the default's value, set here for the checks below
   TrocarFollower follower(params);
   follower.reset(p0);
   const Eigen::Vector3d direction = lateral(base, Eigen::Vector3d(1, 0.5, 0)).normalized();
@@ -119,10 +119,9 @@ TEST_F(TrocarFollowerTest, DeadBandAdmittanceAndLimits) {
     axial.step(in, out);
     EXPECT_EQ(out.status, TrocarFollowerStatus::InDeadBand);
   }
-  // The default has no dead band: ṗ = K_a F from the smallest force on, and an axial force still moves nothing.
+  // Without a dead band: ṗ = K_a F from the smallest force on, and an axial force still moves nothing.
   {
-    TrocarFollower linear(TrocarFollowerParams{.filter_time_constant_s = 0.0});
-    EXPECT_EQ(linear.params().dead_band_n, 0.0);
+    TrocarFollower linear(TrocarFollowerParams{.dead_band_n = 0.0, .filter_time_constant_s = 0.0});
     linear.reset(p0);
     TrocarFollowerInput in = base;
     in.tau_ext = contactJacobian(in).transpose() * (0.02 * direction);

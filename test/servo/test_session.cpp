@@ -275,8 +275,7 @@ Eigen::Vector3d trocarAfterTeleoperation(bool following, bool with_torque) {
 
 TEST(ServoSessionTrocarFollowing, MovesTheRcmTargetTowardsTheMeasuredWallForceOnlyWhenOn) {
   const Eigen::Vector3d moved = trocarAfterTeleoperation(true, true);
-  // K_a ‖F‖ = 0.01 × 1 = 10 mm/s (no dead band by default; the speed limit) once the 50 ms filter has risen:
-  // ≈ 4.5 mm in 0.5 s.
+  // K_a (‖F‖ − dead band) = 0.01 × 0.85 = 8.5 mm/s once the 50 ms filter has risen: ≈ 3.8 mm in 0.5 s.
   EXPECT_GT(moved.x(), 2e-3);
   EXPECT_LT(moved.x(), 5e-3);
   EXPECT_LT(std::abs(moved.y()), 0.1 * moved.x());
@@ -362,7 +361,7 @@ TEST(ServoSessionTrocarFollowing, ConvergedKeepsFollowingUntilStop) {
   ControlCommand c;
   for (int k = 0; k < 100; ++k) c = tick();
   EXPECT_TRUE(c.moving);
-  EXPECT_GT((session.feedback().p_trocar_world - p0).y(), 1e-3);  // ≈ 2 mm in 0.5 s (filter rise)
+  EXPECT_GT((session.feedback().p_trocar_world - p0).y(), 1e-3);  // ≈ 2 mm in 0.5 s (filter rise, dead band)
   EXPECT_EQ(session.feedback().state, SessionState::Converged);
   session.cancel();  // STOP
   c = tick();

@@ -28,12 +28,11 @@ struct TrocarFollowerParams {
   /// stiffness k the deviation decays at the rate k K_a (500 N/m × 0.01 = 5 /s: τ = 0.2 s, fast against
   /// breathing at 0.2 Hz).
   double admittance_m_per_n_s = 0.01;
-  /// Lateral forces below this (N) move nothing. 0 by default: the follower is then linear, and the shaft
-  /// passes through the port on average wherever the arm went before (a dead band leaves it anywhere within
-  /// d / k of the port, depending on the path: 0.3 mm at 0.15 N and 500 N/m; docs/method.md §trocar-following).
-  /// The simulated torque noise (σ 0.05 N·m per joint) puts ≈ 0.02 N rms on the filtered estimate, which moves
-  /// the target by hundredths of a millimetre. Raise it above the bias of a real arm's τ_ext (payload, friction).
-  double dead_band_n = 0.0;
+  /// Lateral forces below this (N) move nothing. A dead band makes the follower hysteretic: the shaft may stay
+  /// anywhere within d / k of the port (0.3 mm at 0.15 N and 500 N/m). Without one (0) the true RCM deviation
+  /// halves in the realistic world, but some seeds no longer converge (docs/method.md §trocar-following). Keep it
+  /// above the bias of a real arm's τ_ext (payload, friction).
+  double dead_band_n = 0.15;
   /// Time constant of the first-order low-pass on the force estimate (s).
   double filter_time_constant_s = 0.05;
   /// Target speed limit (m/s).
