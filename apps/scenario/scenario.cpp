@@ -265,6 +265,7 @@ class Runner {
     }
     m.vertex_switch_times_s = switch_times_;
     m.samples = std::move(samples_);
+    m.earlier_samples = std::move(earlier_samples_);
     m.snapshots = std::move(snapshots_);
     m.graph = std::make_shared<servo::ViewGraph>(graph);
     m.simulated_time_s = runtime_.clock().now();
@@ -426,7 +427,7 @@ class Runner {
     double last_report = t0;
     const auto keep_running = [&](const runtime::Telemetry& tele) {
       const servo::Feedback& f = tele.session;
-      if (record) {
+      {  // every servo's time series: the scenario's (record) into the metrics, an earlier one beside them
         Sample s;
         const runtime::WorldTruth gt = world_.truth();
         s.time_s = tele.time_s - t0;
@@ -448,8 +449,12 @@ class Runner {
         s.rcm_target = f.p_trocar_world;
         s.port = gt.p_trocar_world;
         s.lateral_force_estimate = f.trocar_lateral_force_world;
-        samples_.push_back(std::move(s));
-        if (f.path_index != last_index) switch_times_.push_back(tele.time_s - t0);
+        if (record) {
+          samples_.push_back(std::move(s));
+          if (f.path_index != last_index) switch_times_.push_back(tele.time_s - t0);
+        } else {
+          earlier_samples_.push_back(std::move(s));
+        }
       }
       if (f.path_index != last_index) {
         say("reached view " + std::to_string(f.current_vertex) + " (early convergence, MPD " + fmt(f.mpd_px) + " px)");
@@ -546,6 +551,7 @@ class Runner {
   /// simulator runs on its own time), to find the capture's breathing phase in the simulator's time.
   std::map<int, double> truth_minus_clock_s_;
   std::vector<Sample> samples_;
+  std::vector<Sample> earlier_samples_;  // the servo before the measured one (the return to the overview)
   std::vector<double> switch_times_;
   std::vector<std::pair<std::string, cv::Mat>> snapshots_;
   std::vector<runtime::RecordEvent> events_;
@@ -597,15 +603,15 @@ servo::SessionParams sessionParams(const Options& o) {
   return p;
 }
 
-std::string timeseriesCsvText(const Metrics& m) {
+std::string timeseriesCsvText(const std::vector<Sample>& samples) {
   std::ostringstream csv;
   csv << "time_s,rcm_deviation_mm,rcm_deviation_true_mm,wall_force_n,e_vx,e_vy,e_vz,e_wx,e_wy,e_wz,mpd_px,current_vertex,target_vertex,next_vertex";
-  const Eigen::Index joints = m.samples.empty() ? 0 : m.samples.front().q.size();
+  const Eigen::Index joints = samples.empty() ? 0 : samples.front().q.size();
   for (Eigen::Index j = 1; j <= joints; ++j) csv << ",q" << j;
   csv << ",camera_x,camera_y,camera_z,tip_deviation_mm,rotation_deviation_x_mrad,rotation_deviation_y_mrad,rotation_deviation_z_mrad,rcm_target_x,rcm_target_y,rcm_target_z,port_x,port_y,port_z"
          ",lateral_force_estimate_x,lateral_force_estimate_y,lateral_force_estimate_z\n";
   csv.precision(9);
-  for (const Sample& s : m.samples) {
+  for (const Sample& s : samples) {
     csv << s.time_s << ',' << 1e3 * s.rcm_deviation_m << ',' << 1e3 * s.rcm_deviation_true_m << ',' << s.wall_force_n;
     for (int k = 0; k < 6; ++k) csv << ',' << s.task_error[k];
     csv << ',' << s.mpd_px << ',' << s.current_vertex << ',' << s.target_vertex << ',' << s.next_vertex;
@@ -642,7 +648,8 @@ void writeResults(const Metrics& m, const fs::path& dir, bool figures) {
                         {"vertex_switch_times_s", m.vertex_switch_times_s}};
   writeText(dir / "run.json", run.dump(2) + "\n");
 
-  writeText(dir / "timeseries.csv", timeseriesCsvText(m));
+  writeText(dir / "timeseries.csv", timeseriesCsvText(m.samples));
+  if (!m.earlier_samples.empty()) writeText(dir / "timeseries_return.csv", timeseriesCsvText(m.earlier_samples));
   for (const auto& [file, image] : m.snapshots) {
     if (!image.empty()) cv::imwrite((dir / file).string(), image);
   }

@@ -138,14 +138,18 @@ struct Metrics {
   double simulated_time_s = 0;         ///< total simulated time of the run
   std::vector<double> vertex_switch_times_s;
   std::vector<Sample> samples;
+  /// The servo before the measured one, when there was one: the repositioning scenarios' return to the overview
+  /// (written as timeseries_return.csv; in no metric).
+  std::vector<Sample> earlier_samples;
   std::vector<std::pair<std::string, cv::Mat>> snapshots;  ///< endoscope frames at servo start and end
   std::shared_ptr<servo::ViewGraph> graph;                 ///< the graph built (saved to DIR/NAME/graph)
 };
 
 /// metrics.json's content (the keys documented in the README).
 std::string metricsJsonText(const Metrics& m);
-/// timeseries.csv: a header, then one row per Sample (the servo's control steps; columns in README §Scenarios).
-std::string timeseriesCsvText(const Metrics& m);
+/// timeseries.csv: a header, then one row per Sample (a servo's control steps; columns in README §"The clinical
+/// scenarios").
+std::string timeseriesCsvText(const std::vector<Sample>& samples);
 
 /// Runs one scenario; writes metrics.json, timeseries.csv and figures when options.out_dir is set.
 /// @throws std::runtime_error if the simulator cannot be built or results cannot be written.

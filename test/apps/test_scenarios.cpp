@@ -52,6 +52,14 @@ TEST(Scenario, RepositionClockwiseConverges) {
   EXPECT_TRUE(m.success) << m.failure;
   EXPECT_GT(m.camera_rotation_deg, 5.0);  // the servo really had to readjust the view
   EXPECT_EQ(m.limit_violations, 0);
+  // The return to the overview before the repositioning has its own time series (timeseries_return.csv), in no
+  // metric: it ends at the overview, where the measured servo then starts.
+  ASSERT_FALSE(m.earlier_samples.empty());
+  ASSERT_FALSE(m.samples.empty());
+  EXPECT_EQ(m.earlier_samples.back().target_vertex, m.samples.front().target_vertex);
+  EXPECT_LT(m.earlier_samples.back().tip_deviation_m, 0.003);
+  const std::string csv = timeseriesCsvText(m.earlier_samples);
+  EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), static_cast<std::ptrdiff_t>(m.earlier_samples.size() + 1));
 }
 
 // Any serial arm: the 6-joint UR5e (square composite Jacobian, no null space) carrying the same tilt scope,
@@ -161,7 +169,7 @@ TEST(Scenario, RealisticWorldAnyToAnyTrocarFollowingAndBreathingCompensation) {
     }
     EXPECT_GT(m->samples.back().port.norm(), 0.0);
     EXPECT_LT(m->samples.back().rotation_deviation.norm(), 0.01);
-    const std::string csv = timeseriesCsvText(*m);
+    const std::string csv = timeseriesCsvText(m->samples);
     EXPECT_EQ(static_cast<std::size_t>(std::count(csv.begin(), csv.end(), '\n')), m->samples.size() + 1);
     const std::string header = csv.substr(0, csv.find('\n'));
     for (const char* column : {"time_s,", ",tip_deviation_mm,", ",rotation_deviation_z_mrad,", ",rcm_target_x,", ",port_z,",
