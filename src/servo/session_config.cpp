@@ -16,12 +16,26 @@ VectorRef ref(Vector& v) {
   return {v.data(), static_cast<int>(v.size())};
 }
 
-/// The configurable parameters and their ranges, top level first. @p projection stands for the controller's
-/// Projection enum while the table is in use.
-std::vector<ParamField> fields(SessionParams& p, std::string& projection) {
+/// The enums of SessionParams as the table's strings, while the table is in use.
+struct EnumNames {
+  std::string projection;  ///< controller.projection
+  std::string detector;    ///< homography.detector
+  explicit EnumNames(const SessionParams& p)
+      : projection(control::toString(p.controller.projection)), detector(vision::toString(p.homography.detector)) {}
+  void applyTo(SessionParams& p) const {
+    p.controller.projection = projection == "Pa" ? control::Projection::Pa : control::Projection::Pb;
+    p.homography.detector = vision::detectorFromName(detector);
+  }
+};
+
+/// The configurable parameters and their ranges, top level first.
+std::vector<ParamField> fields(SessionParams& p, EnumNames& names) {
   auto& c = p.controller;
   auto& f = p.trocar_follower;
   auto& b = p.breathing_compensation;
+  auto& h = p.homography;
+  auto& pre = p.preprocess;
+  std::string& projection = names.projection;
   return {
       {"", "moving_average_length", &p.moving_average_length, 1, 100},
       {"", "mpd_intermediate_px", &p.mpd_intermediate_px, 0.1, 100},
@@ -68,6 +82,22 @@ std::vector<ParamField> fields(SessionParams& p, std::string& projection) {
       {"breathing_compensation", "gate_timeout_periods", &b.gate_timeout_periods, 0, 100},
       {"breathing_compensation", "max_correction", &b.max_correction, 1e-3, 1},
       {"breathing_compensation", "mpd_final_px", &b.mpd_final_px, 0.1, 50},
+      // The image pipeline (docs/method.md §pipeline). The working image's size is not configurable: the servo's
+      // thresholds are in its pixels.
+      {"preprocess", "undistort", &pre.undistort},
+      {"preprocess", "alpha", &pre.alpha, 0, 1},
+      {"preprocess", "margin_px", &pre.margin_px, 0, 200},
+      {"homography", "detector", &names.detector, 0, 0, {"sift", "orb", "akaze"}},
+      {"homography", "max_features", &h.max_features, 20, 20000},
+      {"homography", "ratio", &h.ratio, 0.3, 1},
+      {"homography", "ransac_threshold_px", &h.ransac_threshold_px, 0.1, 50},
+      {"homography", "use_magsac", &h.use_magsac},
+      {"homography", "min_matches", &h.min_matches, 4, 10000},
+      {"homography", "min_inliers", &h.min_inliers, 4, 10000},
+      {"homography", "min_inlier_ratio", &h.min_inlier_ratio, 0, 1},
+      {"homography", "min_coverage", &h.min_coverage, 0, 1},
+      {"homography", "max_condition", &h.max_condition, 1, 1e6},
+      {"homography", "max_scale_change", &h.max_scale_change, 1, 100},
   };
 }
 
@@ -75,14 +105,14 @@ std::vector<ParamField> fields(SessionParams& p, std::string& projection) {
 template <typename Change>
 void transact(SessionParams& params, Change&& change) {
   SessionParams result = params;
-  std::string projection = control::toString(result.controller.projection);
-  std::vector<ParamField> table = fields(result, projection);
+  EnumNames names(result);
+  std::vector<ParamField> table = fields(result, names);
   try {
     change(table);
   } catch (const ::pivot::detail::ParamError& e) {
     throw SessionConfigError(std::string("servo parameters: ") + e.what());
   }
-  result.controller.projection = projection == "Pa" ? control::Projection::Pa : control::Projection::Pb;
+  names.applyTo(result);
   if (const std::string error = validateSessionParams(result); !error.empty()) {
     throw SessionConfigError("servo parameters: " + error);
   }
@@ -93,7 +123,7 @@ void transact(SessionParams& params, Change&& change) {
 
 void applySessionParamsYaml(SessionParams& params, const std::string& yaml_text) {
   transact(params, [&](std::vector<ParamField>& table) {
-    ::pivot::detail::applyYaml(table, yaml_text, "top-level keys and sections controller, trocar_follower, breathing_compensation");
+    ::pivot::detail::applyYaml(table, yaml_text, "top-level keys and sections controller, trocar_follower, breathing_compensation, preprocess, homography");
   });
 }
 
@@ -120,15 +150,15 @@ void applySessionParamsConfig(SessionParams& params, const std::string& file, co
 
 std::string toYaml(const SessionParams& params) {
   SessionParams copy = params;
-  std::string projection = control::toString(copy.controller.projection);
-  return ::pivot::detail::tableYaml(fields(copy, projection));
+  EnumNames names(copy);
+  return ::pivot::detail::tableYaml(fields(copy, names));
 }
 
 std::vector<std::string> sessionParamNames() {
   SessionParams p;
-  std::string projection;
+  EnumNames enum_names(p);
   std::vector<std::string> names;
-  for (const auto& f : fields(p, projection)) names.push_back(::pivot::detail::fullName(f));
+  for (const auto& f : fields(p, enum_names)) names.push_back(::pivot::detail::fullName(f));
   return names;
 }
 

@@ -33,6 +33,11 @@ TEST(SessionConfig, OverridesReachTheirFields) {
   applySessionParamOverride(p, "controller.projection=Pa");
   applySessionParamOverride(p, "controller.Kp=1,2,3,4,5,6,7");
   applySessionParamOverride(p, "task_gain_scale=0.1,0.2,0.3,0.4,0.5,0.6");
+  applySessionParamOverride(p, "homography.detector=orb");
+  applySessionParamOverride(p, "homography.max_features=800");
+  applySessionParamOverride(p, "homography.use_magsac=false");
+  applySessionParamOverride(p, "preprocess.margin_px=12.5");
+  applySessionParamOverride(p, "preprocess.undistort=false");
   EXPECT_DOUBLE_EQ(p.mpd_final_px, 1.2);
   EXPECT_EQ(p.final_confirm_frames, 7);
   EXPECT_TRUE(p.trocar_following);
@@ -43,11 +48,19 @@ TEST(SessionConfig, OverridesReachTheirFields) {
   EXPECT_EQ(p.controller.projection, control::Projection::Pa);
   for (int i = 0; i < 7; ++i) EXPECT_DOUBLE_EQ(p.controller.Kp[i], i + 1.0);
   for (int i = 0; i < 6; ++i) EXPECT_DOUBLE_EQ(p.task_gain_scale[i], 0.1 * (i + 1));
+  EXPECT_EQ(p.homography.detector, vision::Detector::Orb);
+  EXPECT_EQ(p.homography.max_features, 800);
+  EXPECT_FALSE(p.homography.use_magsac);
+  EXPECT_DOUBLE_EQ(p.preprocess.margin_px, 12.5);
+  EXPECT_FALSE(p.preprocess.undistort);
   // Everything else keeps its default.
   const SessionParams d;
   EXPECT_DOUBLE_EQ(p.mpd_intermediate_px, d.mpd_intermediate_px);
   EXPECT_DOUBLE_EQ(p.trocar_follower.admittance_m_per_n_s, d.trocar_follower.admittance_m_per_n_s);
   EXPECT_EQ(p.controller.Ki, d.controller.Ki);
+  EXPECT_DOUBLE_EQ(p.homography.ratio, d.homography.ratio);
+  EXPECT_DOUBLE_EQ(p.preprocess.alpha, d.preprocess.alpha);
+  EXPECT_EQ(p.preprocess.output_size, d.preprocess.output_size);
 }
 
 TEST(SessionConfig, BadInputIsRefusedByNameAndChangesNothing) {
@@ -65,6 +78,10 @@ TEST(SessionConfig, BadInputIsRefusedByNameAndChangesNothing) {
   EXPECT_NE(errorOf(p, "controller.projection=Pc").find("is not one of Pa, Pb"), std::string::npos);
   EXPECT_NE(errorOf(p, "controller.Kp=1,2").find("controller.Kp needs 7 values, got 2"), std::string::npos);
   EXPECT_NE(errorOf(p, "controller.Kp=1,2,3,4,5,6,x").find("is not a number"), std::string::npos);
+  EXPECT_NE(errorOf(p, "homography.detector=surf").find("is not one of sift, orb, akaze"), std::string::npos);
+  EXPECT_NE(errorOf(p, "homography.max_features=3").find("homography.max_features = 3 is outside"), std::string::npos);
+  EXPECT_NE(errorOf(p, "preprocess.alpha=2").find("preprocess.alpha = 2 is outside"), std::string::npos);
+  EXPECT_NE(errorOf(p, "preprocess.output_size=640").find("unknown field 'preprocess.output_size'"), std::string::npos);
   // In range alone but inconsistent with the rest: the session's own checks.
   EXPECT_NE(errorOf(p, "mpd_intermediate_px=1").find("mpd_intermediate_px must be >= mpd_final_px"), std::string::npos);
   EXPECT_NE(errorOf(p, "abort_after_s=0.1").find("abort_after_s must be >= hold_after_s"), std::string::npos);
@@ -84,6 +101,11 @@ trocar_follower:
 breathing_compensation:
   enabled: true
   gate_fraction: 0.3
+homography:
+  detector: akaze
+  min_inliers: 20
+preprocess:
+  margin_px: 8
 )");
   EXPECT_DOUBLE_EQ(p.mpd_final_px, 1.1);
   EXPECT_TRUE(p.trocar_following);
@@ -91,6 +113,9 @@ breathing_compensation:
   EXPECT_EQ(p.controller.projection, control::Projection::Pa);
   EXPECT_DOUBLE_EQ(p.trocar_follower.dead_band_n, 0.08);
   EXPECT_DOUBLE_EQ(p.breathing_compensation.gate_fraction, 0.3);
+  EXPECT_EQ(p.homography.detector, vision::Detector::Akaze);
+  EXPECT_EQ(p.homography.min_inliers, 20);
+  EXPECT_DOUBLE_EQ(p.preprocess.margin_px, 8.0);
 
   // toYaml loads back to the same values, for every key it lists.
   SessionParams q;
