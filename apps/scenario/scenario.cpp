@@ -436,6 +436,7 @@ class Runner {
         s.wall_force_n = gt.wall_force_n;
         s.task_error = f.task_error;
         s.mpd_px = f.mpd_px;
+        s.mpd_frame_age_s = f.mpd_px >= 0 ? f.time_s - f.mpd_frame_time_s : -1.0;
         s.current_vertex = f.current_vertex;
         s.target_vertex = f.target_vertex;
         s.next_vertex = f.path_index < static_cast<int>(f.path.size()) ? f.path[static_cast<std::size_t>(f.path_index)] : -1;
@@ -609,7 +610,7 @@ std::string timeseriesCsvText(const std::vector<Sample>& samples) {
   const Eigen::Index joints = samples.empty() ? 0 : samples.front().q.size();
   for (Eigen::Index j = 1; j <= joints; ++j) csv << ",q" << j;
   csv << ",camera_x,camera_y,camera_z,tip_deviation_mm,rotation_deviation_x_mrad,rotation_deviation_y_mrad,rotation_deviation_z_mrad,rcm_target_x,rcm_target_y,rcm_target_z,port_x,port_y,port_z"
-         ",lateral_force_estimate_x,lateral_force_estimate_y,lateral_force_estimate_z\n";
+         ",lateral_force_estimate_x,lateral_force_estimate_y,lateral_force_estimate_z,mpd_frame_age_s\n";
   csv.precision(9);
   for (const Sample& s : samples) {
     csv << s.time_s << ',' << 1e3 * s.rcm_deviation_m << ',' << 1e3 * s.rcm_deviation_true_m << ',' << s.wall_force_n;
@@ -622,7 +623,7 @@ std::string timeseriesCsvText(const std::vector<Sample>& samples) {
     for (const Eigen::Vector3d* v : {&s.rcm_target, &s.port, &s.lateral_force_estimate}) {
       csv << ',' << v->x() << ',' << v->y() << ',' << v->z();
     }
-    csv << '\n';
+    csv << ',' << s.mpd_frame_age_s << '\n';
   }
   return csv.str();
 }

@@ -76,6 +76,9 @@ struct Sample {
   double wall_force_n = 0.0;         ///< ground truth: force of the shaft on the abdominal wall
   servo::Vector6d task_error = servo::Vector6d::Zero();
   double mpd_px = -1.0;
+  /// Age of the frame mpd_px is from: time_s minus its capture time (s, ≥ the image latency); −1 when none
+  /// (Feedback::mpd_frame_time_s).
+  double mpd_frame_age_s = -1.0;
   int current_vertex = -1, target_vertex = -1, next_vertex = -1;
   robot::JointVector q;
   Eigen::Vector3d camera_position = Eigen::Vector3d::Zero();

@@ -703,6 +703,7 @@ void ServoSession::feedback(Feedback& f) const {
   f.path = s.path;
   f.path_index = s.path_index;
   f.mpd_px = s.mpd_px;
+  f.mpd_frame_time_s = s.mpd_px >= 0 ? s.last_valid_homography_time : -1.0;
   f.inliers = s.inliers;
   f.homography_valid = s.homography_valid;
   f.task_error = s.filter.mean();

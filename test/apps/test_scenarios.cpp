@@ -159,7 +159,9 @@ TEST(Scenario, RealisticWorldAnyToAnyTrocarFollowingAndBreathingCompensation) {
     for (const Sample& s : m->samples) {
       moved = std::max(moved, (s.rcm_target - m->samples.front().rcm_target).norm());
       estimate_error += std::abs(s.lateral_force_estimate.norm() - s.wall_force_n) / static_cast<double>(m->samples.size());
-      if (!m->trocar_following) EXPECT_EQ(s.lateral_force_estimate, Eigen::Vector3d::Zero());
+      if (!m->trocar_following) {
+        EXPECT_EQ(s.lateral_force_estimate, Eigen::Vector3d::Zero());
+      }
     }
     if (m->trocar_following) {
       EXPECT_GT(moved, 1e-4);
@@ -169,11 +171,26 @@ TEST(Scenario, RealisticWorldAnyToAnyTrocarFollowingAndBreathingCompensation) {
     }
     EXPECT_GT(m->samples.back().port.norm(), 0.0);
     EXPECT_LT(m->samples.back().rotation_deviation.norm(), 0.01);
+    // Each row's MPD is from a frame captured at least the image latency earlier (applied then), and at most the
+    // latency, the wait for the next frame and its latency earlier (the next result not applied yet); 5 ms for
+    // the control step.
+    const double period = 1.0 / sim::Options{}.camera_rate_hz;
+    int with_mpd = 0;
+    for (const Sample& s : m->samples) {
+      if (s.mpd_px < 0) {
+        EXPECT_EQ(s.mpd_frame_age_s, -1.0);
+        continue;
+      }
+      ++with_mpd;
+      EXPECT_GE(s.mpd_frame_age_s, o.vision_latency_s - 1e-9) << "at " << s.time_s;
+      EXPECT_LE(s.mpd_frame_age_s, 2 * o.vision_latency_s + period + 0.005 + 1e-9) << "at " << s.time_s;
+    }
+    EXPECT_GT(with_mpd, 100);
     const std::string csv = timeseriesCsvText(m->samples);
     EXPECT_EQ(static_cast<std::size_t>(std::count(csv.begin(), csv.end(), '\n')), m->samples.size() + 1);
     const std::string header = csv.substr(0, csv.find('\n'));
     for (const char* column : {"time_s,", ",tip_deviation_mm,", ",rotation_deviation_z_mrad,", ",rcm_target_x,", ",port_z,",
-                               ",lateral_force_estimate_z"}) {
+                               ",lateral_force_estimate_z", ",mpd_frame_age_s"}) {
       EXPECT_NE(header.find(column), std::string::npos) << column << " missing from " << header;
     }
   }

@@ -76,6 +76,9 @@ struct Feedback {
   std::vector<int> path;      ///< remaining path, path[path_index] is the vertex being servoed to
   int path_index = 0;
   double mpd_px = -1.0;       ///< latest MPD to the next vertex; −1 when none
+  /// Capture time of the frame that mpd_px is from (the session's clock, s); −1 when none. It lags time_s by the
+  /// image latency: compare mpd_px with the world at this time, not at time_s.
+  double mpd_frame_time_s = -1.0;
   int inliers = 0;
   bool homography_valid = false;
   Vector6d task_error = Vector6d::Zero();      ///< filtered e_t' = [e_v; e_ω], camera frame
