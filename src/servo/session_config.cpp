@@ -35,7 +35,6 @@ std::vector<ParamField> fields(SessionParams& p, EnumNames& names) {
   auto& b = p.breathing_compensation;
   auto& h = p.homography;
   auto& pre = p.preprocess;
-  std::string& projection = names.projection;
   return {
       {"", "moving_average_length", &p.moving_average_length, 1, 100},
       {"", "mpd_intermediate_px", &p.mpd_intermediate_px, 0.1, 100},
@@ -57,7 +56,7 @@ std::vector<ParamField> fields(SessionParams& p, EnumNames& names) {
       {"controller", "derivative_filter_time_constant", &c.derivative_filter_time_constant, 0, 1},
       {"controller", "integral_limit", ref(c.integral_limit), 0, 1e3},
       {"controller", "damping", &c.damping, 0, 1},
-      {"controller", "projection", &projection, 0, 0, {"Pa", "Pb"}},
+      {"controller", "projection", &names.projection, 0, 0, {"Pa", "Pb"}},
       {"controller", "rcm_priority", &c.rcm_priority},
       {"controller", "lambda_feedback", &c.lambda_feedback},
       {"controller", "nullspace_gain", &c.nullspace_gain, 0, 100},
