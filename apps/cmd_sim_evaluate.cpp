@@ -168,6 +168,9 @@ struct World {
   /// The servo's effective parameters (servo::toYaml); empty in records made before summary.json kept them, which
   /// then cannot be compared (a default changed since is not noticed: legacyWarning).
   std::string servo_params;
+  /// Frames in flight in every trial's runtime (scenario::visionPipelineDepth); 1 in records made before
+  /// summary.json kept it, which ran one frame at a time.
+  int vision_pipeline_depth = 1;
   /// The first setting in which this and @p other differ: {what, this one's, the other's}; none when the same.
   std::optional<std::array<std::string, 3>> difference(const World& other) const {
     const auto onOff = [](bool b) { return std::string(b ? "on" : "off"); };
@@ -182,6 +185,10 @@ struct World {
     if (overrides != other.overrides) return std::array<std::string, 3>{"overrides", overrides, other.overrides};
     if (servo_overrides != other.servo_overrides) {
       return std::array<std::string, 3>{"servo overrides", servo_overrides, other.servo_overrides};
+    }
+    if (vision_pipeline_depth != other.vision_pipeline_depth) {
+      return std::array<std::string, 3>{"frames in flight (vision pipeline)", std::to_string(vision_pipeline_depth),
+                                        std::to_string(other.vision_pipeline_depth)};
     }
     if (!servo_params.empty() && !other.servo_params.empty() && servo_params != other.servo_params) {
       const auto [mine, theirs] = firstDifferentLine(servo_params, other.servo_params);
@@ -229,7 +236,8 @@ World worldOf(const fs::path& summary, const std::string& context) {
   }
   return {s.value("conditions", std::string("?")), s.value("trocar_following", false),
           s.value("breathing_compensation", false), s.value("overrides", nlohmann::json::array()).dump(),
-          s.value("servo_overrides", nlohmann::json::array()).dump(), s.value("servo_params", std::string())};
+          s.value("servo_overrides", nlohmann::json::array()).dump(), s.value("servo_params", std::string()),
+          s.value("vision_pipeline_depth", 1)};
 }
 
 using TrialKey = std::pair<std::string, std::uint64_t>;  // (scenario, seed): one trial
@@ -245,7 +253,8 @@ std::vector<evaluation::Trial> resumedTrials(const EvaluateOptions& o, const std
   if (!fs::exists(summary)) throw std::runtime_error("--resume: " + csv.string() + " has no summary.json beside it");
   const World earlier_world = worldOf(summary, "--resume");
   const World now{o.conditions, o.trocar_following, o.breathing_compensation, nlohmann::json(o.overrides).dump(),
-                  nlohmann::json(o.servo_overrides).dump(), servo_params_yaml};
+                  nlohmann::json(o.servo_overrides).dump(), servo_params_yaml,
+                  scenario::visionPipelineDepth(scenario::Options{})};
   if (const auto d = earlier_world.difference(now)) {
     throw std::runtime_error("--resume: " + out.string() + " was run with " + (*d)[0] + " " + (*d)[1] + ", this run has " +
                              (*d)[2] + ": use another --out");
@@ -324,6 +333,7 @@ int runEvaluate(const EvaluateOptions& o) {
   setup.overrides = o.overrides;
   setup.servo_overrides = o.servo_overrides;
   setup.servo_params_yaml = servo_params_yaml;
+  setup.vision_pipeline_depth = scenario::visionPipelineDepth(scenario::Options{});
   std::string common;  // the options every trial shares, as typed
   common += " --conditions " + evaluation::shellQuoted(o.conditions);
   if (o.trocar_following) common += " --trocar-following";
@@ -506,6 +516,7 @@ int runPool(const PoolOptions& o) {
   setup.overrides = nlohmann::json::parse(world->overrides).get<std::vector<std::string>>();
   setup.servo_overrides = nlohmann::json::parse(world->servo_overrides).get<std::vector<std::string>>();
   setup.servo_params_yaml = world->servo_params;
+  setup.vision_pipeline_depth = world->vision_pipeline_depth;
   setup.pooled_from = o.runs;
   std::vector<evaluation::Trial> pooled = evaluation::poolTrials(runs, setup.duplicates_dropped);
   for (evaluation::Trial& t : pooled) {

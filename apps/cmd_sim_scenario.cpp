@@ -4,6 +4,7 @@
 
 #include "scenario.hpp"
 
+#include <pivot/runtime/runtime.hpp>
 #include <pivot/servo/session_config.hpp>
 
 #if PIVOT_HAVE_DDS
@@ -26,6 +27,7 @@ struct ScenarioOptions {
   std::string detector = "sift";
   bool no_figures = false;
   double latency_s = scenario::Options{}.vision_latency_s;
+  int pipeline_depth = scenario::Options{}.vision_pipeline_depth;
   bool quiet = false;
   std::string robot;
   std::string conditions = "realistic";
@@ -54,6 +56,7 @@ int runScenario(const ScenarioOptions& o) {
   options.out_dir = o.out;
   options.write_figures = !o.no_figures;
   options.vision_latency_s = o.latency_s;
+  options.vision_pipeline_depth = o.pipeline_depth;
   options.urdf_path = o.robot;
   options.conditions = o.conditions;
   options.condition_overrides = o.overrides;
@@ -125,8 +128,13 @@ const Command scenario_command{
           ->check(finiteIn(0.1, 5.0))
           ->capture_default_str();
       app.add_option("--detector", o->detector, "feature detector")->check(CLI::IsMember({"sift", "orb", "akaze"}))->capture_default_str();
-      app.add_option("--vision-latency", o->latency_s, "simulated image-to-task-error latency (s); frames arriving meanwhile are skipped")
+      app.add_option("--vision-latency", o->latency_s, "simulated image-to-task-error latency (s)")
           ->check(finiteIn(0.0, 1.0))
+          ->capture_default_str();
+      app.add_option("--vision-pipeline", o->pipeline_depth,
+                     "frames in flight at once: 0 = every frame is analysed (latency × 30 Hz + 1 in flight); 1 = one at a "
+                     "time, the frames arriving meanwhile skipped (the model before; one frame in three at the default latency)")
+          ->check(CLI::Range(0, runtime::kMaxVisionPipelineDepth))
           ->capture_default_str();
       app.add_option("--robot", o->robot,
                      "URDF of the arm carrying the tilt scope (default: the LBR Med 7, models/lbr_med7_r800_storz.urdf); "

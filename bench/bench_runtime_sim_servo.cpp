@@ -75,11 +75,12 @@ BENCHMARK(BM_RuntimeControlTick)->Arg(7)->Arg(6)->Unit(benchmark::kMicrosecond);
 // A scene with one stored view (7 cm inserted) and the scope turned away from it by 8°.
 struct Loop {
   /// @param realistic the default realistic conditions (true) or the ideal world
-  Loop(vision::Detector detector, double latency_s, bool realistic = true) {
+  Loop(vision::Detector detector, double latency_s, bool realistic = true, int pipeline_depth = 1) {
     servo::SessionParams params;
     params.homography.detector = detector;
     runtime::RuntimeOptions options;
     options.vision_latency_s = latency_s;
+    options.vision_pipeline_depth = pipeline_depth;
     sim::BackendOptions sim_options;
     if (!realistic) sim_options.sim.conditions = sim::loadConditions("ideal");
     ports = sim::makeBackends(sim_options);
@@ -111,16 +112,17 @@ struct Loop {
 };
 
 void BM_ClosedLoopServo(benchmark::State& state) {
-  cv::setNumThreads(1);
+  if (!std::getenv("PIVOT_BENCH_CV_THREADS")) cv::setNumThreads(1);
   const auto detector = static_cast<vision::Detector>(state.range(0));
   const double latency_s = 1e-3 * static_cast<double>(state.range(1));
   const bool realistic = state.range(2) != 0;
+  const int depth = state.range(3) > 0 ? static_cast<int>(state.range(3)) : 1;
   double simulated = 0, wall = 0, vision_work = 0;
   std::uint64_t frames = 0, dropped = 0;
   int converged = 0;
   for (auto _ : state) {
     state.PauseTiming();
-    Loop loop(detector, latency_s, realistic);
+    Loop loop(detector, latency_s, realistic, depth);
     if (!loop.rt->execute(0)) {
       state.SkipWithError("execute refused");
       return;
@@ -156,21 +158,29 @@ void BM_ClosedLoopServo(benchmark::State& state) {
   state.counters["frames_dropped"] = static_cast<double>(dropped) / static_cast<double>(state.iterations());
   state.counters["servo_sim_s"] = simulated / static_cast<double>(state.iterations());
   state.counters["converged"] = static_cast<double>(converged) / static_cast<double>(state.iterations());
+  state.counters["frames_processed"] = static_cast<double>(frames) / static_cast<double>(state.iterations());
   state.SetLabel(std::string(vision::toString(detector)) + ", image latency " + std::to_string(state.range(1)) + " ms, " +
-                 (realistic ? "realistic" : "ideal"));
+                 (realistic ? "realistic" : "ideal") + ", " + std::to_string(depth) + " in flight");
 }
 // Third argument: 1 = the realistic world (highlights, blur, AE, JPEG, the FRI arm, breathing), 0 = ideal; the
 // ratio of the two real-time factors of `pivot scenario`'s default (SIFT, 100 ms) is the cost of realism.
+// Fourth: RuntimeOptions::vision_pipeline_depth (frames in flight; 1 = a frame arriving meanwhile is dropped).
 BENCHMARK(BM_ClosedLoopServo)
-    ->Args({static_cast<int>(vision::Detector::Sift), 0, 1})
-    ->Args({static_cast<int>(vision::Detector::Orb), 0, 1})
-    // Every frame processed, pipelined: a result due within one camera period, so the worker analyses frame
-    // k on the second core while the control thread simulates and renders frame k + 1.
-    ->Args({static_cast<int>(vision::Detector::Sift), 30, 1})
-    ->Args({static_cast<int>(vision::Detector::Sift), 30, 0})
-    ->Args({static_cast<int>(vision::Detector::Sift), 100, 1})  // `pivot scenario`'s default
-    ->Args({static_cast<int>(vision::Detector::Sift), 100, 0})  // the same in the ideal world
-    ->Args({static_cast<int>(vision::Detector::Orb), 100, 1})
+    ->Args({static_cast<int>(vision::Detector::Sift), 0, 1, 1})
+    ->Args({static_cast<int>(vision::Detector::Orb), 0, 1, 1})
+    // Every frame processed: a result due within one camera period, so the worker analyses frame k on the
+    // second core while the control thread simulates frame k + 1 — but frame k + 1 is rendered only after
+    // frame k's result is applied.
+    ->Args({static_cast<int>(vision::Detector::Sift), 30, 1, 1})
+    ->Args({static_cast<int>(vision::Detector::Sift), 30, 0, 1})
+    ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 1})  // `pivot scenario`'s default
+    ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 1})  // the same in the ideal world
+    ->Args({static_cast<int>(vision::Detector::Orb), 100, 1, 1})
+    // Every frame processed at the default latency: four frames in flight, so the control thread renders
+    // frames k + 1 … k + 3 while the worker analyses frame k.
+    ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 4})
+    ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 4})
+    ->Args({static_cast<int>(vision::Detector::Orb), 100, 1, 4})
     ->Unit(benchmark::kMillisecond)
     ->Iterations(2);
 

@@ -91,6 +91,7 @@ BENCHMARK(BM_EndoscopeFrameStages)
     ->Args({100, 1})
     ->Args({75, 1})
     ->Args({60, 1})
+    ->Args({20, 1})
     ->Args({100, 0})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();

@@ -255,6 +255,7 @@ std::string summaryJson(const std::vector<Trial>& trials, const EvaluationSetup&
                       {"overrides", setup.overrides},
                       {"servo_overrides", setup.servo_overrides},
                       {"servo_params", setup.servo_params_yaml},
+                      {"vision_pipeline_depth", setup.vision_pipeline_depth},
                       {"command", setup.command_line},
                       {"wall_time_s", setup.wall_time_s},
                       {"resumed_trials", setup.resumed_trials},
@@ -383,7 +384,8 @@ std::string reportMarkdown(const std::vector<Trial>& trials, const EvaluationSet
   std::ostringstream s;
   s << "# pivot evaluate: " << setup.trials_per_scenario << " trials per scenario, conditions `" << setup.conditions
     << "`, trocar following " << (setup.trocar_following ? "on" : "off") << ", breathing compensation "
-    << (setup.breathing_compensation ? "on" : "off");
+    << (setup.breathing_compensation ? "on" : "off") << ", " << setup.vision_pipeline_depth
+    << (setup.vision_pipeline_depth == 1 ? " frame" : " frames") << " in flight";
   for (const std::string& a : setup.servo_overrides) s << ", `" << a << "`";
   s << "\n\n";
   if (!setup.pooled_from.empty()) {

@@ -58,6 +58,8 @@ struct EvaluationSetup {
   /// The servo's effective parameters every trial ran with (servo::toYaml: defaults, options and overrides); empty
   /// for records made before summary.json kept them.
   std::string servo_params_yaml;
+  /// Frames in flight in every trial's runtime (scenario::visionPipelineDepth; 1 in records made before it was kept).
+  int vision_pipeline_depth = 1;
   std::string command_line;    ///< how evaluate was called
   double wall_time_s = 0.0;    ///< this run of the evaluation
   int resumed_trials = 0;      ///< trials taken over from an earlier run of the same folder (--resume)

@@ -333,6 +333,7 @@ class Runner {
   static runtime::RuntimeOptions runtimeOptions(const Options& o) {
     runtime::RuntimeOptions r;
     r.vision_latency_s = o.vision_latency_s;
+    r.vision_pipeline_depth = visionPipelineDepth(o);
     return r;
   }
 
@@ -514,7 +515,9 @@ class Runner {
     vision::TargetTracker tracker(tracker_params);
     std::vector<double> mpd;
     if (!tracker.setTarget(goal.image, goal.features)) return mpd;
-    const double step = std::max(options_.vision_latency_s, 1.0 / runtime_.backends().camera->frameRate());
+    // As often as the servo analyses: every frame, or one per latency / frames in flight.
+    const double step = std::max(options_.vision_latency_s / visionPipelineDepth(options_),
+                                 1.0 / runtime_.backends().camera->frameRate());
     const double end = runtime_.clock().now() + breath_period_s_;
     std::uint64_t last_sequence = ~std::uint64_t{0};
     while (runtime_.clock().now() + 1e-9 < end) {
@@ -593,6 +596,12 @@ nlohmann::json metricsJson(const Metrics& m) {
 }
 
 }  // namespace
+
+int visionPipelineDepth(const Options& o) {
+  if (o.vision_pipeline_depth > 0) return std::min(o.vision_pipeline_depth, runtime::kMaxVisionPipelineDepth);
+  const double frames = o.vision_latency_s * sim::Options{}.camera_rate_hz;
+  return std::clamp(static_cast<int>(std::ceil(frames - 1e-9)) + 1, 1, runtime::kMaxVisionPipelineDepth);
+}
 
 servo::SessionParams sessionParams(const Options& o) {
   servo::SessionParams p;

@@ -51,14 +51,19 @@ struct Options {
   double servo_timeout_s = 40.0;      ///< simulated seconds before a servo counts as failed
   /// Final-convergence threshold on the servo's MPD (servo::SessionParams::mpd_final_px, docs/method.md §D20).
   double mpd_final_px = servo::SessionParams{}.mpd_final_px;
-  /// Time from a frame's capture to its task error reaching the controller (image processing on one
-  /// worker; frames arriving meanwhile are skipped). Simulated, so results do not depend on this machine.
-  /// Two camera periods: one for the capture chain (camera head → capture card → memory: one to two frames
-  /// on clinical video hardware; the simulator delivers a frame at its capture time) and one for pivot's
-  /// own vision, which keeps up with the 30 Hz camera (16 ms CPU per frame on average, 34 ms on the 7 % of
-  /// frames that re-detect; bench_vision BM_RealSequenceVsBaseline). The authors' pipeline gave them about
-  /// 7 Hz (docs/method.md §rates); `--vision-latency 0.14` models that.
+  /// Time from a frame's capture to its task error reaching the controller. Simulated, so results do not
+  /// depend on this machine. Two camera periods: one for the capture chain (camera head → capture card →
+  /// memory: one to two frames on clinical video hardware; the simulator delivers a frame at its capture
+  /// time) and one for pivot's own vision, which keeps up with the 30 Hz camera (16 ms CPU per frame on
+  /// average, 34 ms on the 7 % of frames that re-detect; bench_vision BM_RealSequenceVsBaseline). The
+  /// authors' pipeline gave them about 7 Hz (docs/method.md §rates); `--vision-latency 0.14
+  /// --vision-pipeline 1` models that.
   double vision_latency_s = 2.0 / sim::Options{}.camera_rate_hz;
+  /// Frames in flight at once (runtime::RuntimeOptions::vision_pipeline_depth). 0, the default: every frame,
+  /// ⌈vision_latency_s × camera rate⌉ + 1 in flight — the capture chain delivers every frame and pivot's
+  /// vision keeps up with it, as above. 1: one at a time, the frames that arrive meanwhile skipped (the
+  /// model before; at the default latency one frame in three is analysed).
+  int vision_pipeline_depth = 0;
   std::function<void(const std::string&)> progress;  ///< one line per protocol step
   /// The arm: a URDF carrying the tilt scope; empty = the default (LBR Med 7). The simulated world and the
   /// controller are built from the same file.
@@ -159,6 +164,9 @@ std::string timeseriesCsvText(const std::vector<Sample>& samples);
 /// The servo's parameters a run of @p options uses. @throws servo::SessionConfigError for a bad file or
 /// override, vision::… for an unknown detector.
 servo::SessionParams sessionParams(const Options& options);
+
+/// The frames in flight @p options asks for (Options::vision_pipeline_depth, 0 resolved), 1…16.
+int visionPipelineDepth(const Options& options);
 
 Metrics run(Kind kind, const Options& options);
 

@@ -12,7 +12,9 @@
 #include <cstdio>
 #include <mutex>
 #include <stdexcept>
+#include <string>
 #include <thread>
+#include <vector>
 
 namespace pivot::runtime {
 
@@ -28,6 +30,9 @@ const char* toString(RobotLink link) {
 
 std::string RuntimeOptions::validate() const {
   if (!std::isfinite(vision_latency_s) || vision_latency_s < 0.0) return "vision_latency_s must be finite and ≥ 0";
+  if (vision_pipeline_depth < 1 || vision_pipeline_depth > kMaxVisionPipelineDepth) {
+    return "vision_pipeline_depth must be in 1…" + std::to_string(kMaxVisionPipelineDepth);
+  }
   if (hold_after_periods < 1) return "hold_after_periods must be ≥ 1";
   if (!std::isfinite(robot_lost_after_s) || robot_lost_after_s <= 0.0) return "robot_lost_after_s must be positive";
   if (recorder_capacity < 1 || event_capacity < 1) return "recorder capacities must be ≥ 1";
@@ -101,10 +106,18 @@ struct Runtime::Impl {
   servo::Frame frame_tmp;
   std::uint64_t last_frame_sequence = 0;
   bool have_frame = false;
-  bool vision_in_flight = false;      // a frame handed to the worker whose result is not applied yet
-  double vision_due = 0.0;            // simulated clock: when its result is applied
-  std::uint64_t in_flight_sequence = 0;
-  double in_flight_capture_time = 0.0;
+  // Frames handed to the worker whose results are not applied yet, oldest first (a ring of
+  // RuntimeOptions::vision_pipeline_depth, allocated here: the tick never allocates).
+  struct InFlight {
+    std::uint64_t sequence = 0;
+    double capture_time = 0.0;
+    double due = 0.0;  // simulated clock: when its result is applied
+  };
+  // (Sized before the constructor validates the options: clamped so that a bad depth throws there.)
+  std::size_t pipeline_depth = static_cast<std::size_t>(std::clamp(options.vision_pipeline_depth, 1, kMaxVisionPipelineDepth));
+  std::vector<InFlight> in_flight = std::vector<InFlight>(pipeline_depth);
+  std::size_t in_flight_head = 0, in_flight_count = 0;
+  const InFlight& oldestInFlight() const { return in_flight[in_flight_head]; }
   servo::FrameAnalysis analysis_tmp;
   std::vector<std::uint32_t> histogram;
   RecordSample sample;
@@ -115,11 +128,13 @@ struct Runtime::Impl {
   // ---- vision worker mailboxes ----
   std::mutex vision_mutex;
   std::condition_variable vision_changed;
-  servo::Frame job;
-  bool job_pending = false;
-  servo::FrameAnalysis result;
-  bool result_ready = false;
-  double result_work_s = 0.0;
+  // Rings of vision_pipeline_depth: frames for the worker, in order, and its results, in the same order.
+  std::vector<servo::Frame> jobs = std::vector<servo::Frame>(pipeline_depth);
+  std::vector<servo::AnalysisTarget> job_targets = std::vector<servo::AnalysisTarget>(pipeline_depth);  // at hand-off
+  std::size_t job_head = 0, job_count = 0;
+  std::vector<servo::FrameAnalysis> results = std::vector<servo::FrameAnalysis>(jobs.size());
+  std::vector<double> result_work_s = std::vector<double>(jobs.size(), 0.0);
+  std::size_t result_head = 0, result_count = 0;
   bool stopping = false;
   std::thread worker;
 
@@ -144,40 +159,50 @@ struct Runtime::Impl {
   // ------------------------------------------------------------------------------------------------
   void workerLoop() {
     servo::Frame frame;
+    servo::AnalysisTarget target;
     for (;;) {
       {
         std::unique_lock lock(vision_mutex);
-        vision_changed.wait(lock, [&] { return job_pending || stopping; });
+        vision_changed.wait(lock, [&] { return job_count > 0 || stopping; });
         if (stopping) return;
-        frame = job;  // pixels shared
-        job_pending = false;
+        frame = jobs[job_head];  // pixels shared
+        target = job_targets[job_head];
+        jobs[job_head].image.release();
+        job_head = (job_head + 1) % jobs.size();
+        --job_count;
       }
       const auto start = SteadyClock::now();
-      servo::FrameAnalysis a = session->analyseFrame(frame);
+      servo::FrameAnalysis a = session->analyseFrame(frame, target);
       const double work = seconds(SteadyClock::now() - start);
+      bool idle = false;
       {
         std::lock_guard lock(vision_mutex);
-        result = a;
-        result_ready = true;
-        result_work_s = work;
+        const std::size_t slot = (result_head + result_count) % results.size();
+        results[slot] = a;
+        result_work_s[slot] = work;
+        ++result_count;
+        idle = job_count == 0;
       }
       vision_changed.notify_all();
       // Done with the frame now, not when a later tick applies the result: a world that waits for the
       // worker (CameraPort::visionBusy) must be able to advance to that tick.
-      backends.camera->visionBusy(false, frame.sequence);
+      if (idle) backends.camera->visionBusy(false, frame.sequence);
     }
   }
 
+  /// Applies the oldest result (the caller made sure there is one) to the oldest frame in flight.
   void applyVisionResult(double now) {
     {
       std::lock_guard lock(vision_mutex);
-      analysis_tmp = result;
-      result_ready = false;
-      tele_work_s = result_work_s;
+      analysis_tmp = results[result_head];
+      tele_work_s = result_work_s[result_head];
+      result_head = (result_head + 1) % results.size();
+      --result_count;
     }
     session->applyAnalysis(analysis_tmp);
-    vision_in_flight = false;
-    last_vision_latency = now - in_flight_capture_time;
+    last_vision_latency = now - oldestInFlight().capture_time;
+    in_flight_head = (in_flight_head + 1) % in_flight.size();
+    --in_flight_count;
     ++frames_processed;
     if (vision_window_start < 0 || now - vision_window_start > 1.0) {
       vision_rate = vision_window_start < 0 ? 0.0 : static_cast<double>(vision_window_count) / (now - vision_window_start);
@@ -198,24 +223,22 @@ struct Runtime::Impl {
 
   void visionTick(double now, bool servoing) {
     if (!options.vision) return;
-    // 1. A result that is due.
-    if (vision_in_flight) {
-      if (simulated) {
-        if (now + 1e-9 >= vision_due) {
-          std::unique_lock lock(vision_mutex);
-          vision_changed.wait(lock, [&] { return result_ready || stopping; });
-          if (stopping) return;
-          lock.unlock();
-          applyVisionResult(now);
-        }
-      } else {
-        bool ready = false;
-        {
-          std::lock_guard lock(vision_mutex);
-          ready = result_ready;
-        }
-        if (ready) applyVisionResult(now);
+    // 1. The results that are due, oldest first.
+    if (simulated) {
+      while (in_flight_count > 0 && now + 1e-9 >= oldestInFlight().due) {
+        std::unique_lock lock(vision_mutex);
+        vision_changed.wait(lock, [&] { return result_count > 0 || stopping; });
+        if (stopping) return;
+        lock.unlock();
+        applyVisionResult(now);
       }
+    } else if (in_flight_count > 0) {
+      bool ready = false;
+      {
+        std::lock_guard lock(vision_mutex);
+        ready = result_count > 0;
+      }
+      if (ready) applyVisionResult(now);
     }
     // 2. The newest frame: only while servoing does the loop need images (capture reads the camera itself).
     if (!servoing) return;
@@ -230,21 +253,28 @@ struct Runtime::Impl {
       newest_frame = frame_tmp;
       have_newest_frame = true;
     }
-    if (vision_in_flight) {
-      ++frames_dropped;  // the worker is busy: dropped, never queued
+    // A wall clock keeps one frame in flight: its worker's own time is the latency.
+    const std::size_t depth = simulated ? in_flight.size() : 1;
+    if (in_flight_count >= depth) {
+      ++frames_dropped;  // the pipeline is full: dropped, never queued beyond it
       return;
     }
+    // The goal as of now: the results applied while the frame waits in the pipeline do not change it.
+    const servo::AnalysisTarget target_tmp = session->analysisTarget();
     backends.camera->visionBusy(true, frame_tmp.sequence);  // before the worker can answer false
     {
       std::lock_guard lock(vision_mutex);
-      job = frame_tmp;
-      job_pending = true;
+      const std::size_t slot = (job_head + job_count) % jobs.size();
+      jobs[slot] = frame_tmp;
+      job_targets[slot] = target_tmp;
+      ++job_count;
     }
     vision_changed.notify_all();
-    vision_in_flight = true;
-    vision_due = now + options.vision_latency_s;
-    in_flight_sequence = frame_tmp.sequence;
-    in_flight_capture_time = frame_tmp.time_s;
+    InFlight& f = in_flight[(in_flight_head + in_flight_count) % in_flight.size()];
+    f.sequence = frame_tmp.sequence;
+    f.capture_time = frame_tmp.time_s;
+    f.due = now + options.vision_latency_s;
+    ++in_flight_count;
   }
 
   void send(const JointVector& q) {
@@ -463,12 +493,15 @@ void Runtime::shutdown() {
   if (s.control.joinable()) s.control.join();
   if (s.worker.joinable()) s.worker.join();
   if (s.have_command) s.send(s.last_command);  // hold where the arm was last sent
-  if (s.vision_in_flight) s.backends.camera->visionBusy(false, s.in_flight_sequence);
-  s.vision_in_flight = false;
+  if (s.in_flight_count > 0) {
+    s.backends.camera->visionBusy(false, s.in_flight[(s.in_flight_head + s.in_flight_count - 1) % s.in_flight.size()].sequence);
+  }
+  s.in_flight_head = s.in_flight_count = 0;
   {
     std::lock_guard lock(s.vision_mutex);
-    s.job_pending = false;
-    s.result_ready = false;
+    for (servo::Frame& f : s.jobs) f.image.release();
+    s.job_head = s.job_count = 0;
+    s.result_head = s.result_count = 0;
   }
 }
 

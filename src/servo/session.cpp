@@ -451,22 +451,36 @@ void ServoSession::processFrame(const Frame& frame) {
   applyAnalysis(analyseFrame(frame));
 }
 
-FrameAnalysis ServoSession::analyseFrame(const Frame& frame) {
+AnalysisTarget ServoSession::analysisTarget() const {
+  const Impl& s = *impl_;
+  std::lock_guard lock(s.mutex);
+  AnalysisTarget t;
+  if (s.state != SessionState::Servoing) return t;
+  t.servoing = true;
+  t.generation = s.goal_generation;
+  t.vertex = s.path[static_cast<std::size_t>(s.path_index)];
+  return t;
+}
+
+FrameAnalysis ServoSession::analyseFrame(const Frame& frame) { return analyseFrame(frame, analysisTarget()); }
+
+FrameAnalysis ServoSession::analyseFrame(const Frame& frame, const AnalysisTarget& goal) {
   Impl& s = *impl_;
   FrameAnalysis a;
   a.sequence = frame.sequence;
   a.time_s = frame.time_s;
+  if (!goal.servoing) return a;
   vision::ViewFeatures target;
   Eigen::Matrix3d K_target = Eigen::Matrix3d::Identity();
   cv::Mat target_image;
   {
-    std::lock_guard lock(s.mutex);
-    if (s.state != SessionState::Servoing) return a;
-    const View& view = s.graph.view(s.path[static_cast<std::size_t>(s.path_index)]);
+    std::lock_guard lock(s.mutex);  // the graph does not grow while servoing
+    if (goal.vertex < 0 || goal.vertex >= s.graph.numViews()) return a;
+    const View& view = s.graph.view(goal.vertex);
     target = view.features;
     target_image = view.image;
     K_target = view.K;  // K′_target of eq. (h_norm)
-    a.generation = s.goal_generation;
+    a.generation = goal.generation;
     a.relevant = true;
   }
 

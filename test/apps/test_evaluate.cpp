@@ -113,6 +113,17 @@ TEST(Evaluate, TwoTrialsOfTheShortestScenarioWriteEveryOutput) {
               std::string::npos)
         << stale.output;
     EXPECT_EQ(read(dir / "trials.csv"), csv);
+    // One whose trials analysed one frame at a time (a record made before summary.json kept the frames in flight
+    // has no key and counts as 1) is another world too.
+    nlohmann::json one_at_a_time = nlohmann::json::parse(kept);
+    EXPECT_EQ(one_at_a_time["vision_pipeline_depth"], 3);  // ⌈2 frames of latency⌉ + 1: every frame
+    one_at_a_time.erase("vision_pipeline_depth");
+    std::ofstream(dir / "summary.json") << one_at_a_time.dump(2);
+    const CliRun older = pivot(again + " --conditions ideal");
+    EXPECT_EQ(older.exit_code, 1);
+    EXPECT_NE(older.output.find("was run with frames in flight (vision pipeline) 1, this run has 3"), std::string::npos)
+        << older.output;
+    EXPECT_EQ(read(dir / "trials.csv"), csv);
     edited.erase("servo_params");
     std::ofstream(dir / "summary.json") << edited.dump(2);
     const CliRun legacy = pivot(again + " --conditions ideal");

@@ -132,25 +132,29 @@ TEST(Runtime, RecorderWritesTheTimeSeriesAndEvents) {
 
 TEST(Runtime, ControlTickAllocatesNothingOver10000TicksOfAServo) {
   PIVOT_REQUIRE_ALLOCATION_COUNTING();
-  // A servo that never converges: the camera keeps showing a view 12 px off the stored one and the arm
-  // stays put, so every tick runs the full path — joint state, vision result, PID step, command,
-  // telemetry, recorder — while the worker analyses frames on its own thread.
-  runtime::RuntimeOptions options;
-  options.vision_latency_s = 0.2;  // keeps the test short; the worker's cost is not on the control path
-  Rig rig(/*still_robot=*/true, options, /*ventilator_period_s=*/4.0);  // the ventilator port on the path too
-  rig.startServo(12.0, 0.0);
-  rig.rt->runFor(0.5);  // warm-up: first results, telemetry path capacity
-  ASSERT_EQ(rig.rt->telemetry().session.state, SessionState::Servoing);
-  const std::uint64_t ticks0 = rig.rt->telemetry().ticks;
-  const std::size_t before = test::threadAllocationCount();  // the control path runs on this thread
-  rig.rt->runFor(50.0);
-  const std::size_t after = test::threadAllocationCount();
-  const runtime::Telemetry t = rig.rt->telemetry();
-  EXPECT_EQ(t.ticks - ticks0, 10000u);
-  EXPECT_EQ(t.session.state, SessionState::Servoing) << servo::describe(t.session.reason);
-  EXPECT_GT(t.frames_processed, 200u);
-  EXPECT_TRUE(t.moving);
-  EXPECT_EQ(after - before, 0u) << "heap allocations on the control path";
+  for (const int depth : {1, 2}) {  // one frame in flight, and a pipeline of two (rings wrap)
+    SCOPED_TRACE("vision_pipeline_depth " + std::to_string(depth));
+    // A servo that never converges: the camera keeps showing a view 12 px off the stored one and the arm
+    // stays put, so every tick runs the full path — joint state, vision result, PID step, command,
+    // telemetry, recorder — while the worker analyses frames on its own thread.
+    runtime::RuntimeOptions options;
+    options.vision_latency_s = 0.2;  // keeps the test short; the worker's cost is not on the control path
+    options.vision_pipeline_depth = depth;
+    Rig rig(/*still_robot=*/true, options, /*ventilator_period_s=*/4.0);  // the ventilator port on the path too
+    rig.startServo(12.0, 0.0);
+    rig.rt->runFor(0.5);  // warm-up: first results, telemetry path capacity
+    ASSERT_EQ(rig.rt->telemetry().session.state, SessionState::Servoing);
+    const std::uint64_t ticks0 = rig.rt->telemetry().ticks;
+    const std::size_t before = test::threadAllocationCount();  // the control path runs on this thread
+    rig.rt->runFor(50.0);
+    const std::size_t after = test::threadAllocationCount();
+    const runtime::Telemetry t = rig.rt->telemetry();
+    EXPECT_EQ(t.ticks - ticks0, 10000u);
+    EXPECT_EQ(t.session.state, SessionState::Servoing) << servo::describe(t.session.reason);
+    EXPECT_GT(t.frames_processed, 200u);
+    EXPECT_TRUE(t.moving);
+    EXPECT_EQ(after - before, 0u) << "heap allocations on the control path";
+  }
 }
 
 TEST(BackendFactory, RefusesUnknownSchemesAndMismatchedArms) {

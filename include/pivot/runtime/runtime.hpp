@@ -11,7 +11,10 @@
 ///                   that arrive while it works are dropped, never queued. Its result is applied on a later
 ///                   tick (latest-value mailbox). On a simulated clock the worker's processing time is
 ///                   simulated (RuntimeOptions::vision_latency_s) and the control thread waits for the
-///                   result when it is due, so a run gives the same numbers on any machine.
+///                   result when it is due, so a run gives the same numbers on any machine. There up to
+///                   RuntimeOptions::vision_pipeline_depth frames may be in flight (analysed in order, each
+///                   applied the latency after it was handed over): the world renders the next frames while
+///                   the worker analyses earlier ones, as a camera with transport latency would deliver them.
 ///
 /// Pacing is the same code on both clocks: a simulated clock advances the world in sleepUntil(); a wall
 /// clock sleeps. On a simulated clock the loop runs in the thread that calls runUntil() (scripted
@@ -35,10 +38,18 @@
 
 namespace pivot::runtime {
 
+inline constexpr int kMaxVisionPipelineDepth = 16;
+
 struct RuntimeOptions {
   /// Simulated clocks only: time from a frame's capture to its result reaching the controller (the vision
   /// worker's processing time, simulated so that results do not depend on this machine), s.
   double vision_latency_s = 0.1;
+  /// Simulated clocks only: frames that may be in flight at once (handed to the worker, results not applied
+  /// yet), 1…kMaxVisionPipelineDepth. 1: a frame that arrives while one is in flight is dropped, so frames are
+  /// analysed at most every vision_latency_s. ⌈vision_latency_s × frame rate⌉ + 1 (4 at 0.1 s and 30 Hz)
+  /// analyses every frame, each applied vision_latency_s after it was handed over: a camera whose transport
+  /// latency is the latency, with a worker faster than the frame rate. A wall clock always keeps one.
+  int vision_pipeline_depth = 1;
   /// No new joint state for this many robot periods → hold the last command.
   int hold_after_periods = 3;
   /// No new joint state for this long → fault RobotLost (s).

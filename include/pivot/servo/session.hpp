@@ -116,6 +116,13 @@ struct ControlCommand {
 /// The result of the heavy, camera-rate half of processFrame (analyseFrame), applied to the session by
 /// the light half (applyAnalysis). The runtime runs the first on its vision worker and the second on the
 /// control thread, so the session's state changes only at control ticks (deterministic on simulated time).
+/// The goal of a frame's analysis (ServoSession::analysisTarget): copied by value, no allocation.
+struct AnalysisTarget {
+  bool servoing = false;         ///< false: nothing to analyse for (the analysis is not relevant)
+  std::uint64_t generation = 0;  ///< the goal/vertex generation
+  int vertex = -1;               ///< the view it tracks
+};
+
 struct FrameAnalysis {
   std::uint64_t sequence = 0;     ///< the frame's
   double time_s = 0.0;            ///< the frame's capture time
@@ -228,7 +235,14 @@ class ServoSession {
   void noteFrame(std::uint64_t sequence, double time_s);
   /// The heavy half: preprocessing, homography to the next vertex, task error. Changes no session state
   /// (only the vision layer's own trackers). Thread-safe; may run concurrently with controlStep.
+  /// Works towards the session's goal at the call (analysisTarget()).
   FrameAnalysis analyseFrame(const Frame& frame);
+  /// The same towards @p target, the goal when the frame was handed over: a frame analysed later on another
+  /// thread, while the results of earlier frames change the goal, is analysed for the goal of its hand-off
+  /// (the runtime's frames in flight; deterministic on simulated time). Frames must come in capture order.
+  FrameAnalysis analyseFrame(const Frame& frame, const AnalysisTarget& target);
+  /// The goal a frame arriving now is analysed for. Cheap; never allocates.
+  AnalysisTarget analysisTarget() const;
   /// The light half: filter, early/final convergence, vertex switches. Drops a result computed for another
   /// goal or vertex. Never allocates.
   void applyAnalysis(const FrameAnalysis& analysis);
