@@ -7,6 +7,7 @@
 #include "evaluation.hpp"
 #include "scenario.hpp"
 
+#include <pivot/runtime/runtime.hpp>
 #include <pivot/servo/session_config.hpp>
 #include <pivot/sim/conditions.hpp>
 
@@ -54,7 +55,15 @@ struct EvaluateOptions {
   std::vector<std::string> servo_overrides;  ///< --servo-set, passed to every trial
   double trial_timeout_s = 900.0;
   bool resume = false;
+  int vision_pipeline = scenario::Options{}.vision_pipeline_depth;  ///< --vision-pipeline, passed to every trial
 };
+
+/// The frames in flight @p o's trials run with (0 resolved).
+int pipelineDepthOf(const EvaluateOptions& o) {
+  scenario::Options trial;
+  trial.vision_pipeline_depth = o.vision_pipeline;
+  return scenario::visionPipelineDepth(trial);
+}
 
 std::string readFile(const fs::path& p) {
   std::ifstream in(p);
@@ -253,8 +262,7 @@ std::vector<evaluation::Trial> resumedTrials(const EvaluateOptions& o, const std
   if (!fs::exists(summary)) throw std::runtime_error("--resume: " + csv.string() + " has no summary.json beside it");
   const World earlier_world = worldOf(summary, "--resume");
   const World now{o.conditions, o.trocar_following, o.breathing_compensation, nlohmann::json(o.overrides).dump(),
-                  nlohmann::json(o.servo_overrides).dump(), servo_params_yaml,
-                  scenario::visionPipelineDepth(scenario::Options{})};
+                  nlohmann::json(o.servo_overrides).dump(), servo_params_yaml, pipelineDepthOf(o)};
   if (const auto d = earlier_world.difference(now)) {
     throw std::runtime_error("--resume: " + out.string() + " was run with " + (*d)[0] + " " + (*d)[1] + ", this run has " +
                              (*d)[2] + ": use another --out");
@@ -333,13 +341,14 @@ int runEvaluate(const EvaluateOptions& o) {
   setup.overrides = o.overrides;
   setup.servo_overrides = o.servo_overrides;
   setup.servo_params_yaml = servo_params_yaml;
-  setup.vision_pipeline_depth = scenario::visionPipelineDepth(scenario::Options{});
+  setup.vision_pipeline_depth = pipelineDepthOf(o);
   std::string common;  // the options every trial shares, as typed
   common += " --conditions " + evaluation::shellQuoted(o.conditions);
   if (o.trocar_following) common += " --trocar-following";
   if (o.breathing_compensation) common += " --breathing-compensation";
   for (const std::string& a : o.overrides) common += " --set " + evaluation::shellQuoted(a);
   for (const std::string& a : o.servo_overrides) common += " --servo-set " + evaluation::shellQuoted(a);
+  if (o.vision_pipeline != 1) common += " --vision-pipeline " + std::to_string(o.vision_pipeline);
   setup.command_line = "pivot evaluate --trials " + std::to_string(o.trials) + " --jobs " + std::to_string(o.jobs) +
                        " --scenarios " + [&] {
                          std::string l;
@@ -358,7 +367,7 @@ int runEvaluate(const EvaluateOptions& o) {
       j.trial_dir = out / "trials" / (name + "_" + std::to_string(seed));
       j.log = out / "trials" / (name + "_" + std::to_string(seed) + ".log");
       j.argv = {"pivot", "scenario", name, "--seed", std::to_string(seed), "--conditions", o.conditions, "--out",
-                j.trial_dir.string(), "--quiet", "--no-figures"};
+                j.trial_dir.string(), "--quiet", "--no-figures", "--vision-pipeline", std::to_string(o.vision_pipeline)};
       if (o.trocar_following) j.argv.emplace_back("--trocar-following");
       if (o.breathing_compensation) j.argv.emplace_back("--breathing-compensation");
       for (const std::string& a : o.overrides) {
@@ -370,7 +379,8 @@ int runEvaluate(const EvaluateOptions& o) {
         j.argv.push_back(a);
       }
       j.trial.command = evaluation::reproduceCommand(name, seed, o.conditions, o.trocar_following,
-                                                     o.breathing_compensation, o.overrides, o.servo_overrides);
+                                                     o.breathing_compensation, o.overrides, o.servo_overrides,
+                                                     o.vision_pipeline);
       jobs.push_back(std::move(j));
     }
   }
@@ -521,7 +531,8 @@ int runPool(const PoolOptions& o) {
   std::vector<evaluation::Trial> pooled = evaluation::poolTrials(runs, setup.duplicates_dropped);
   for (evaluation::Trial& t : pooled) {
     t.command = evaluation::reproduceCommand(t.scenario, t.seed, setup.conditions, setup.trocar_following,
-                                             setup.breathing_compensation, setup.overrides, setup.servo_overrides);
+                                             setup.breathing_compensation, setup.overrides, setup.servo_overrides,
+                                             setup.vision_pipeline_depth);
   }
   for (scenario::Kind k : scenario::allKinds()) {  // the scenarios' own order, then any other names
     if (names.erase(std::string(scenario::name(k)))) setup.scenarios.emplace_back(scenario::name(k));
@@ -563,9 +574,13 @@ const Command evaluate_command{
       app.add_option("--servo-set", o->servo_overrides,
                      "override one servo parameter in every trial (pivot scenario --servo-set), e.g. --servo-set "
                      "trocar_follower.dead_band_n=0.1 (repeatable)");
+      app.add_option("--vision-pipeline", o->vision_pipeline,
+                     "frames in flight in every trial (pivot scenario --vision-pipeline): 1 = one at a time, 0 = every frame")
+          ->check(CLI::Range(0, runtime::kMaxVisionPipelineDepth))
+          ->capture_default_str();
       app.add_flag("--resume", o->resume,
                    "keep the trials an earlier run into --out already finished (same conditions, following, compensation, "
-                   "overrides, servo overrides) "
+                   "overrides, servo parameters, frames in flight) "
                    "and run only the rest");
       app.add_option("--trial-timeout", o->trial_timeout_s, "wall-clock seconds before a trial is killed and counted as failed")
           ->check(finiteIn(1.0, 86400.0))

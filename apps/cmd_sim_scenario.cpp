@@ -132,8 +132,8 @@ const Command scenario_command{
           ->check(finiteIn(0.0, 1.0))
           ->capture_default_str();
       app.add_option("--vision-pipeline", o->pipeline_depth,
-                     "frames in flight at once: 0 = every frame is analysed (latency × 30 Hz + 1 in flight); 1 = one at a "
-                     "time, the frames arriving meanwhile skipped (the model before; one frame in three at the default latency)")
+                     "frames in flight at once: 1 = one at a time, the frames arriving meanwhile skipped (one frame in three at "
+                     "the default latency); 0 = every frame is analysed (latency × 30 Hz + 1 in flight); N = N in flight")
           ->check(CLI::Range(0, runtime::kMaxVisionPipelineDepth))
           ->capture_default_str();
       app.add_option("--robot", o->robot,

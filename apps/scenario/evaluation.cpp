@@ -453,8 +453,9 @@ std::string shellQuoted(const std::string& s) {
 std::string reproduceCommand(const std::string& scenario, std::uint64_t seed, const std::string& conditions,
                              bool trocar_following, bool breathing_compensation,
                              const std::vector<std::string>& overrides,
-                             const std::vector<std::string>& servo_overrides) {
+                             const std::vector<std::string>& servo_overrides, int vision_pipeline) {
   std::string c = "pivot scenario " + scenario + " --seed " + std::to_string(seed) + " --conditions " + shellQuoted(conditions);
+  if (vision_pipeline != 1) c += " --vision-pipeline " + std::to_string(vision_pipeline);
   if (trocar_following) c += " --trocar-following";
   if (breathing_compensation) c += " --breathing-compensation";
   for (const std::string& a : overrides) c += " --set " + shellQuoted(a);

@@ -71,10 +71,11 @@ struct EvaluationSetup {
 std::string shellQuoted(const std::string& s);
 /// The command that reproduces one trial: `pivot scenario NAME --seed S --conditions C [--trocar-following]
 /// [--breathing-compensation] [--set A]… [--servo-set B]… --out results/`.
+/// @param vision_pipeline pivot scenario --vision-pipeline (named only when not 1, the default)
 std::string reproduceCommand(const std::string& scenario, std::uint64_t seed, const std::string& conditions,
                              bool trocar_following, bool breathing_compensation,
                              const std::vector<std::string>& overrides,
-                             const std::vector<std::string>& servo_overrides = {});
+                             const std::vector<std::string>& servo_overrides = {}, int vision_pipeline = 1);
 /// Pools the trials of several runs of the same world: each (scenario, seed) once, from the first run that has
 /// it (runs in the order given, each in its own order); @p duplicates counts the ones left out.
 std::vector<Trial> poolTrials(const std::vector<std::vector<Trial>>& runs, int& duplicates);

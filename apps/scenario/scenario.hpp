@@ -59,11 +59,12 @@ struct Options {
   /// authors' pipeline gave them about 7 Hz (docs/method.md §rates); `--vision-latency 0.14
   /// --vision-pipeline 1` models that.
   double vision_latency_s = 2.0 / sim::Options{}.camera_rate_hz;
-  /// Frames in flight at once (runtime::RuntimeOptions::vision_pipeline_depth). 0, the default: every frame,
-  /// ⌈vision_latency_s × camera rate⌉ + 1 in flight — the capture chain delivers every frame and pivot's
-  /// vision keeps up with it, as above. 1: one at a time, the frames that arrive meanwhile skipped (the
-  /// model before; at the default latency one frame in three is analysed).
-  int vision_pipeline_depth = 0;
+  /// Frames in flight at once (runtime::RuntimeOptions::vision_pipeline_depth). 1, the default: one at a
+  /// time, the frames that arrive meanwhile skipped (at the default latency one frame in three is analysed).
+  /// 0: every frame, ⌈vision_latency_s × camera rate⌉ + 1 in flight — the capture chain delivers every frame
+  /// and pivot's vision keeps up with it, as above; measured over 150 trials and not the default
+  /// (docs/method.md §rates).
+  int vision_pipeline_depth = 1;
   std::function<void(const std::string&)> progress;  ///< one line per protocol step
   /// The arm: a URDF carrying the tilt scope; empty = the default (LBR Med 7). The simulated world and the
   /// controller are built from the same file.

@@ -113,16 +113,20 @@ TEST(Evaluate, TwoTrialsOfTheShortestScenarioWriteEveryOutput) {
               std::string::npos)
         << stale.output;
     EXPECT_EQ(read(dir / "trials.csv"), csv);
-    // One whose trials analysed one frame at a time (a record made before summary.json kept the frames in flight
-    // has no key and counts as 1) is another world too.
-    nlohmann::json one_at_a_time = nlohmann::json::parse(kept);
-    EXPECT_EQ(one_at_a_time["vision_pipeline_depth"], 3);  // ⌈2 frames of latency⌉ + 1: every frame
-    one_at_a_time.erase("vision_pipeline_depth");
-    std::ofstream(dir / "summary.json") << one_at_a_time.dump(2);
-    const CliRun older = pivot(again + " --conditions ideal");
-    EXPECT_EQ(older.exit_code, 1);
-    EXPECT_NE(older.output.find("was run with frames in flight (vision pipeline) 1, this run has 3"), std::string::npos)
-        << older.output;
+    // One whose trials analysed every frame (three in flight) is another world too; a record made before
+    // summary.json kept the frames in flight has no key, and ran one at a time: this run's default.
+    nlohmann::json pipelined = nlohmann::json::parse(kept);
+    EXPECT_EQ(pipelined["vision_pipeline_depth"], 1);
+    pipelined["vision_pipeline_depth"] = 3;
+    std::ofstream(dir / "summary.json") << pipelined.dump(2);
+    const CliRun every_frame = pivot(again + " --conditions ideal");
+    EXPECT_EQ(every_frame.exit_code, 1);
+    EXPECT_NE(every_frame.output.find("was run with frames in flight (vision pipeline) 3, this run has 1"), std::string::npos)
+        << every_frame.output;
+    EXPECT_EQ(read(dir / "trials.csv"), csv);
+    const CliRun every_frame_too = pivot(again + " --conditions ideal --vision-pipeline 0");  // 0 = ⌈2⌉ + 1 = 3
+    EXPECT_EQ(every_frame_too.exit_code, r.exit_code) << every_frame_too.output;
+    EXPECT_NE(every_frame_too.output.find("resuming: 2 of 2 trials already done"), std::string::npos) << every_frame_too.output;
     EXPECT_EQ(read(dir / "trials.csv"), csv);
     edited.erase("servo_params");
     std::ofstream(dir / "summary.json") << edited.dump(2);

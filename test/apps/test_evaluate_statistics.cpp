@@ -213,6 +213,11 @@ TEST(EvaluationOutputs, ReproducingCommandQuotesWhatTheShellWouldSplit) {
   EXPECT_EQ(reproduceCommand("tool-motion", 12, "my world.yaml", true, true, {"arm.dead_time_s=0.03", "a=it's"}),
             "pivot scenario tool-motion --seed 12 --conditions 'my world.yaml' --trocar-following --breathing-compensation --set arm.dead_time_s=0.03 "
             "--set 'a=it'\\''s' --out results/");
+  // The frames in flight are named only when not the default one.
+  EXPECT_EQ(reproduceCommand("any-to-any", 4, "realistic", false, false, {}, {}, 3),
+            "pivot scenario any-to-any --seed 4 --conditions realistic --vision-pipeline 3 --out results/");
+  EXPECT_EQ(reproduceCommand("any-to-any", 4, "realistic", false, false, {}, {}, 1),
+            "pivot scenario any-to-any --seed 4 --conditions realistic --out results/");
   EXPECT_EQ(shellQuoted(""), "''");
 }
 

@@ -154,6 +154,45 @@ TEST(ServoSession, ServoesToAStoredViewAndConvergesWithZeroVelocity) {
   EXPECT_LT(r.session.finalMpd().first, 1.5);
 }
 
+// The runtime's frames in flight: a frame handed over before an earlier frame's result moved the servo to the
+// next vertex is analysed for the vertex of its hand-off, and its result is then dropped as stale.
+TEST(ServoSession, AFrameIsAnalysedForTheGoalOfItsHandOff) {
+  Rig r;
+  EXPECT_FALSE(r.session.analysisTarget().servoing);  // idle: nothing to analyse for
+  EXPECT_FALSE(r.session.analyseFrame(r.frame(0, 0), r.session.analysisTarget()).relevant);
+  ASSERT_TRUE(r.session.initialiseRcm(r.js));
+  ASSERT_TRUE(r.session.capture(r.frame(0, 0), r.js));     // vertex 0
+  ASSERT_TRUE(r.session.capture(r.frame(25, -10), r.js));  // vertex 1
+  ASSERT_TRUE(r.session.execute(0));
+  ASSERT_EQ(r.session.feedback().path, (std::vector<int>{1, 0}));
+  const AnalysisTarget first = r.session.analysisTarget();
+  EXPECT_TRUE(first.servoing);
+  EXPECT_EQ(first.vertex, 1);
+  // Two frames in flight, both handed over while the next vertex is 1.
+  const Frame at_vertex_1 = r.frame(25, -10), later = r.frame(25, -10);
+  const AnalysisTarget second = r.session.analysisTarget();
+  const FrameAnalysis a = r.session.analyseFrame(at_vertex_1, first);
+  r.session.applyAnalysis(a);  // MPD < 5 px: the servo passes vertex 1, the goal is vertex 0 now
+  ASSERT_EQ(r.session.feedback().path_index, 1);
+  EXPECT_EQ(r.session.analysisTarget().vertex, 0);
+  EXPECT_NE(r.session.analysisTarget().generation, second.generation);
+  // The second frame, analysed only now, is analysed for vertex 1 (it matches it: ~0 px) …
+  const FrameAnalysis b = r.session.analyseFrame(later, second);
+  EXPECT_TRUE(b.relevant);
+  EXPECT_TRUE(b.valid);
+  EXPECT_EQ(b.generation, second.generation);
+  EXPECT_LT(b.mpd_px, 1.0);
+  // … and its result changes nothing: the goal moved on meanwhile.
+  r.session.applyAnalysis(b);
+  EXPECT_EQ(r.session.feedback().path_index, 1);
+  EXPECT_EQ(r.session.feedback().state, SessionState::Servoing);
+  EXPECT_NE(r.session.feedback().mpd_px, b.mpd_px);
+  // The session's own goal is what the one-argument form analyses for: vertex 0, 25 px away.
+  const FrameAnalysis c = r.session.analyseFrame(r.frame(25, -10));
+  EXPECT_EQ(c.generation, r.session.analysisTarget().generation);
+  EXPECT_GT(c.mpd_px, 10.0);
+}
+
 TEST(ServoSession, FinalConvergenceOnTheServoMpdWithThePapersMpdReported) {
   // docs/method.md §D20: final convergence needs MPD_servo below mpd_final_px (1.5 px) on 5 frames.
   Rig r;
