@@ -205,6 +205,17 @@ TEST(Scenario, RealisticWorldAnyToAnyTrocarFollowingAndBreathingCompensation) {
 TEST(Scenario, SameSeedGivesTheSameRun) {
   Options o = ciOptions();
   o.progress = nullptr;
+  {  // every frame analysed, three in flight: each frame is analysed for the goal of its hand-off
+    Options every = o;
+    every.vision_pipeline_depth = 0;
+    const Metrics a = run(Kind::RepositionTilt, every), b = run(Kind::RepositionTilt, every);
+    EXPECT_TRUE(a.success) << a.failure;
+    ASSERT_EQ(a.samples.size(), b.samples.size());
+    for (std::size_t k = 0; k < a.samples.size(); ++k) {
+      ASSERT_EQ(a.samples[k].q, b.samples[k].q) << "every frame, sample " << k;
+      ASSERT_EQ(a.samples[k].mpd_px, b.samples[k].mpd_px) << "every frame, sample " << k;
+    }
+  }
   const Metrics a = run(Kind::RepositionTilt, o);
   const Metrics b = run(Kind::RepositionTilt, o);
   ASSERT_EQ(a.samples.size(), b.samples.size());
