@@ -8,6 +8,8 @@
 //                          latency in ms (0 = every frame processed; 100 = `pivot scenario`'s default, where
 //                          the worker drops the frames that arrive while it is busy; 30 = every frame,
 //                          analysed while the next one is simulated and rendered).
+//                          The vision work is measured on one core (cv::setNumThreads(1)); set
+//                          PIVOT_BENCH_CV_THREADS (any value) to leave OpenCV its own thread pool.
 #include <pivot/robot/endoscope.hpp>
 #include <pivot/runtime/runtime.hpp>
 #include <pivot/sim/backend.hpp>

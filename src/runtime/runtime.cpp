@@ -128,12 +128,19 @@ struct Runtime::Impl {
   // ---- vision worker mailboxes ----
   std::mutex vision_mutex;
   std::condition_variable vision_changed;
-  // Rings of vision_pipeline_depth: frames for the worker, in order, and its results, in the same order.
-  std::vector<servo::Frame> jobs = std::vector<servo::Frame>(pipeline_depth);
-  std::vector<servo::AnalysisTarget> job_targets = std::vector<servo::AnalysisTarget>(pipeline_depth);  // at hand-off
+  // Rings of vision_pipeline_depth: frames for the worker, each with the goal at its hand-off, in order,
+  // and its results, in the same order.
+  struct Job {
+    servo::Frame frame;
+    servo::AnalysisTarget target;
+  };
+  struct Result {
+    servo::FrameAnalysis analysis;
+    double work_s = 0.0;
+  };
+  std::vector<Job> jobs = std::vector<Job>(pipeline_depth);
   std::size_t job_head = 0, job_count = 0;
-  std::vector<servo::FrameAnalysis> results = std::vector<servo::FrameAnalysis>(jobs.size());
-  std::vector<double> result_work_s = std::vector<double>(jobs.size(), 0.0);
+  std::vector<Result> results = std::vector<Result>(pipeline_depth);
   std::size_t result_head = 0, result_count = 0;
   bool stopping = false;
   std::thread worker;
@@ -158,35 +165,33 @@ struct Runtime::Impl {
 
   // ------------------------------------------------------------------------------------------------
   void workerLoop() {
-    servo::Frame frame;
-    servo::AnalysisTarget target;
+    Job job;
     for (;;) {
       {
         std::unique_lock lock(vision_mutex);
         vision_changed.wait(lock, [&] { return job_count > 0 || stopping; });
         if (stopping) return;
-        frame = jobs[job_head];  // pixels shared
-        target = job_targets[job_head];
-        jobs[job_head].image.release();
+        job = jobs[job_head];  // pixels shared
+        jobs[job_head].frame.image.release();
         job_head = (job_head + 1) % jobs.size();
         --job_count;
       }
       const auto start = SteadyClock::now();
-      servo::FrameAnalysis a = session->analyseFrame(frame, target);
+      servo::FrameAnalysis a = session->analyseFrame(job.frame, job.target);
       const double work = seconds(SteadyClock::now() - start);
       bool idle = false;
       {
         std::lock_guard lock(vision_mutex);
-        const std::size_t slot = (result_head + result_count) % results.size();
-        results[slot] = a;
-        result_work_s[slot] = work;
+        Result& r = results[(result_head + result_count) % results.size()];
+        r.analysis = a;
+        r.work_s = work;
         ++result_count;
         idle = job_count == 0;
       }
       vision_changed.notify_all();
       // Done with the frame now, not when a later tick applies the result: a world that waits for the
       // worker (CameraPort::visionBusy) must be able to advance to that tick.
-      if (idle) backends.camera->visionBusy(false, frame.sequence);
+      if (idle) backends.camera->visionBusy(false, job.frame.sequence);
     }
   }
 
@@ -194,8 +199,8 @@ struct Runtime::Impl {
   void applyVisionResult(double now) {
     {
       std::lock_guard lock(vision_mutex);
-      analysis_tmp = results[result_head];
-      tele_work_s = result_work_s[result_head];
+      analysis_tmp = results[result_head].analysis;
+      tele_work_s = results[result_head].work_s;
       result_head = (result_head + 1) % results.size();
       --result_count;
     }
@@ -264,9 +269,9 @@ struct Runtime::Impl {
     backends.camera->visionBusy(true, frame_tmp.sequence);  // before the worker can answer false
     {
       std::lock_guard lock(vision_mutex);
-      const std::size_t slot = (job_head + job_count) % jobs.size();
-      jobs[slot] = frame_tmp;
-      job_targets[slot] = target_tmp;
+      Job& j = jobs[(job_head + job_count) % jobs.size()];
+      j.frame = frame_tmp;
+      j.target = target_tmp;
       ++job_count;
     }
     vision_changed.notify_all();
@@ -499,7 +504,7 @@ void Runtime::shutdown() {
   s.in_flight_head = s.in_flight_count = 0;
   {
     std::lock_guard lock(s.vision_mutex);
-    for (servo::Frame& f : s.jobs) f.image.release();
+    for (Impl::Job& j : s.jobs) j.frame.image.release();
     s.job_head = s.job_count = 0;
     s.result_head = s.result_count = 0;
   }

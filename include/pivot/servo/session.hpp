@@ -113,9 +113,6 @@ struct ControlCommand {
   bool moving = false;
 };
 
-/// The result of the heavy, camera-rate half of processFrame (analyseFrame), applied to the session by
-/// the light half (applyAnalysis). The runtime runs the first on its vision worker and the second on the
-/// control thread, so the session's state changes only at control ticks (deterministic on simulated time).
 /// The goal of a frame's analysis (ServoSession::analysisTarget): copied by value, no allocation.
 struct AnalysisTarget {
   bool servoing = false;         ///< false: nothing to analyse for (the analysis is not relevant)
@@ -123,6 +120,9 @@ struct AnalysisTarget {
   int vertex = -1;               ///< the view it tracks
 };
 
+/// The result of the heavy, camera-rate half of processFrame (analyseFrame), applied to the session by
+/// the light half (applyAnalysis). The runtime runs the first on its vision worker and the second on the
+/// control thread, so the session's state changes only at control ticks (deterministic on simulated time).
 struct FrameAnalysis {
   std::uint64_t sequence = 0;     ///< the frame's
   double time_s = 0.0;            ///< the frame's capture time
