@@ -176,6 +176,15 @@ struct Runtime::Impl {
         job_head = (job_head + 1) % jobs.size();
         --job_count;
       }
+      // A camera that makes its pixels meanwhile (the simulator) delivers them here, off the control thread.
+      const bool have_pixels = backends.camera->completeFrame(job.frame);
+      if (have_pixels) {
+        std::lock_guard lock(frame_mutex);
+        if (!have_newest_frame || job.frame.sequence > newest_frame.sequence) {
+          newest_frame = job.frame;
+          have_newest_frame = true;
+        }
+      }
       const auto start = SteadyClock::now();
       servo::FrameAnalysis a = session->analyseFrame(job.frame, job.target);
       const double work = seconds(SteadyClock::now() - start);
@@ -247,13 +256,14 @@ struct Runtime::Impl {
     }
     // 2. The newest frame: only while servoing does the loop need images (capture reads the camera itself).
     if (!servoing) return;
-    if (!backends.camera->latestFrame(frame_tmp)) return;
+    // Sequence and time now; the pixels may follow (CameraPort::latestFrameDeferred): the worker waits.
+    if (!backends.camera->latestFrameDeferred(frame_tmp)) return;
     if (have_frame && frame_tmp.sequence == last_frame_sequence) return;
     have_frame = true;
     last_frame_sequence = frame_tmp.sequence;
     ++frames_seen;
     session->noteFrame(frame_tmp.sequence, frame_tmp.time_s);
-    {
+    if (!frame_tmp.image.empty()) {
       std::lock_guard lock(frame_mutex);
       newest_frame = frame_tmp;
       have_newest_frame = true;

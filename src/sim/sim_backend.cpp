@@ -190,6 +190,18 @@ class SimulatedCamera final : public runtime::CameraPort {
   explicit SimulatedCamera(std::shared_ptr<SimulatedWorld> w) : w_(std::move(w)) {}
   std::string name() const override { return w_->sim.endoscopeCamera().name(); }
   bool latestFrame(runtime::Frame& frame) override { return w_->sim.endoscopeCamera().latestFrame(frame); }
+  // The world advances while the camera thread renders; the runtime's vision worker waits for the pixels.
+  bool latestFrameDeferred(runtime::Frame& frame) override { return w_->sim.requestEndoscopeFrame(frame); }
+  bool completeFrame(runtime::Frame& frame) override {
+    if (!frame.image.empty()) return true;
+    try {
+      return w_->sim.waitEndoscopeFrame(frame) && !frame.image.empty();
+    } catch (const std::exception&) {
+      // On the vision worker: the frame is lost (the session holds, then aborts), and the world's own
+      // thread gets the same failure from its next requestEndoscopeFrame.
+      return false;
+    }
+  }
   vision::CameraModel cameraModel() const override { return w_->camera; }
   double frameRate() const override { return w_->sim.options().camera_rate_hz; }
 

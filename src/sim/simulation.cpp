@@ -17,9 +17,12 @@
 #include <cstdio>
 #include <cstring>
 #include <deque>
+#include <condition_variable>
+#include <exception>
 #include <mutex>
 #include <numbers>
 #include <random>
+#include <thread>
 
 namespace pivot::sim {
 namespace {
@@ -176,12 +179,49 @@ struct Simulation::Impl {
   double capture_time = 0.0;
   std::int64_t capture_step = 0;
   std::uint64_t capture_sequence = 0;
-  servo::Frame rendered_frame;
-  // Exposure: the state when the next frame's exposure began (for motion blur); auto exposure.
+  // Exposure: the state when the next frame's exposure began (for motion blur).
   WorldState exposure_start_state, capture_exposure_state;
   bool has_exposure_start = false, capture_has_exposure_start = false;
-  double ae_gain = 1.0;
-  FrameTruth frame_truth;
+  std::uint64_t requested_sequence = 0;  // the newest frame handed to the camera thread
+
+  // The camera (requestFrame … renderLoop, opticsLoop): two threads in a pipeline, the GL render of a frame
+  // overlapping the optics of the one before; the jobs, the frames made, the render's mjData, the AE.
+  struct CameraJob {
+    std::uint64_t id = 0;
+    WorldState state, exposure_start;
+    bool has_exposure_start = false;
+    std::int64_t step = 0;        // the frame's physics step: its sensor noise
+    std::uint64_t sequence = 0;   // 0: a one-off render (renderNow)
+    double time_s = 0.0;
+  };
+  struct RawFrame {
+    CameraJob job;
+    cv::Mat rgb, depth;             // bottom-up, as GL gives them
+    cv::Point2d blur_px{0.0, 0.0};  // image motion over the exposure
+    double render_s = 0.0;
+  };
+  struct CameraResult {
+    std::uint64_t sequence = 0;
+    double time_s = 0.0;
+    cv::Mat image;
+  };
+  /// Frames kept for waitFrame: more than the runtime keeps in flight (runtime::kMaxVisionPipelineDepth),
+  /// with the frames it drops, which are rendered all the same.
+  static constexpr std::size_t kKeptFrames = 32;
+  static constexpr std::size_t kMaxQueuedFrames = 4;
+  std::mutex camera_mutex;
+  std::condition_variable camera_changed;
+  std::deque<CameraJob> camera_jobs;
+  std::deque<RawFrame> raw_frames;  // rendered, waiting for the optics
+  std::deque<CameraResult> camera_results;
+  std::uint64_t submitted_job = 0, completed_job = 0, submitted_sequence = 0, completed_sequence = 0;
+  cv::Mat oneoff_image;
+  FrameTruth frame_truth;  // of the last render
+  std::exception_ptr camera_failure;
+  bool camera_stopping = false;
+  std::thread render_thread, optics_thread;
+  mjData* camera_d = nullptr;  // the render thread's
+  double ae_gain = 1.0;        // the optics thread's
 
   // Ports.
   struct RobotPort final : servo::RobotInterface {
@@ -312,6 +352,7 @@ struct Simulation::Impl {
   }
 
   ~Impl() {
+    stopCamera();
     if (gl_ready) {
       try {
         gl->makeCurrent();
@@ -322,6 +363,7 @@ struct Simulation::Impl {
       }
       mjv_freeScene(&scene);
     }
+    if (camera_d) mj_deleteData(camera_d);
     if (d) mj_deleteData(d);
     if (m) mj_deleteModel(m);
   }
@@ -343,6 +385,7 @@ struct Simulation::Impl {
     mj_deleteVFS(&vfs);
     if (!m) throw SimError(std::string("MuJoCo could not compile the generated world: ") + error);
     d = mj_makeData(m);
+    camera_d = mj_makeData(m);
     for (const auto& joint : model.jointNames()) {
       const int id = mj_name2id(m, mjOBJ_JOINT, joint.c_str());
       if (id < 0) throw SimError("joint '" + joint + "' missing from the MuJoCo world");
@@ -451,12 +494,13 @@ struct Simulation::Impl {
     return p_port_rest + cond.patient.port_amplitude_m * breath * Eigen::Vector3d::UnitZ();
   }
 
-  void setArmQpos(const Eigen::VectorXd& q_arm) {
+  void setArmQpos(const Eigen::VectorXd& q_arm, mjData* data) const {
     for (std::size_t j = 0; j < qpos_address.size(); ++j) {
       const auto i = static_cast<Eigen::Index>(j);
-      d->qpos[qpos_address[j]] = q_arm[i] + joint_offset[i];
+      data->qpos[qpos_address[j]] = q_arm[i] + joint_offset[i];
     }
   }
+  void setArmQpos(const Eigen::VectorXd& q_arm) { setArmQpos(q_arm, d); }
 
   /// The shaft and the wall at @p s; mj_kinematics must have run on @p s (true kinematics).
   Wall wallFromKinematics(const WorldState& s) const {
@@ -684,15 +728,16 @@ struct Simulation::Impl {
     return T;
   }
 
-  void applyToMujoco(const WorldState& s) {
-    setArmQpos(s.q);
-    auto setMocap = [this](int id, const Eigen::Isometry3d& T) {
+  /// Poses @p data (the simulation's own d, or the camera thread's) at @p s: kinematics, cameras, lights.
+  void applyToMujoco(const WorldState& s, mjData* data) const {
+    setArmQpos(s.q, data);
+    auto setMocap = [data](int id, const Eigen::Isometry3d& T) {
       const Eigen::Quaterniond qt(T.linear());
-      for (int i = 0; i < 3; ++i) d->mocap_pos[3 * id + i] = T.translation()[i];
-      d->mocap_quat[4 * id + 0] = qt.w();
-      d->mocap_quat[4 * id + 1] = qt.x();
-      d->mocap_quat[4 * id + 2] = qt.y();
-      d->mocap_quat[4 * id + 3] = qt.z();
+      for (int i = 0; i < 3; ++i) data->mocap_pos[3 * id + i] = T.translation()[i];
+      data->mocap_quat[4 * id + 0] = qt.w();
+      data->mocap_quat[4 * id + 1] = qt.x();
+      data->mocap_quat[4 * id + 2] = qt.y();
+      data->mocap_quat[4 * id + 3] = qt.z();
     };
     setMocap(phantom_mocap, phantomTransform(s.phantom, s.breath));
     setMocap(organs_mocap, organsTransform(s.phantom, s.breath));
@@ -700,9 +745,9 @@ struct Simulation::Impl {
       setMocap(instrument_mocap[static_cast<std::size_t>(k)],
                instrumentTipTransform(k, s.instruments[static_cast<std::size_t>(k)], s.phantom, s.breath));
     }
-    mj_kinematics(m, d);
-    mj_comPos(m, d);
-    mj_camlight(m, d);
+    mj_kinematics(m, data);
+    mj_comPos(m, data);
+    mj_camlight(m, data);
   }
 
   // ---------------------------------------------------------------- rendering
@@ -726,7 +771,8 @@ struct Simulation::Impl {
   enum class View { Endoscope, Overview };
 
   /// Renders @p state from @p view; returns RGB rows bottom-up.
-  cv::Mat renderRaw(const WorldState& state, View view, cv::Mat* depth_bottom_up = nullptr) {
+  /// @p data: the mjData to pose at @p state (the camera thread renders with its own).
+  cv::Mat renderRaw(const WorldState& state, View view, mjData* data, cv::Mat* depth_bottom_up = nullptr) {
     std::lock_guard<std::mutex> lock(render_mutex);
     if (!gl_ready) {
       ensureGl();
@@ -737,7 +783,7 @@ struct Simulation::Impl {
       detail::GlContext& gl;
       ~Release() { gl.release(); }
     } release{*gl};
-    applyToMujoco(state);
+    applyToMujoco(state, data);
     const bool endoscope = view == View::Endoscope;
     // The cavity is dark: the endoscope sees only by its own light.
     m->light_active[scope_light] = 1;
@@ -750,7 +796,7 @@ struct Simulation::Impl {
     mjv_defaultCamera(&camera);
     camera.type = mjCAMERA_FIXED;
     camera.fixedcamid = endoscope ? endoscope_camera : overview_camera;
-    mjv_updateScene(m, d, &vis_options, nullptr, &camera, mjCAT_ALL, &scene);
+    mjv_updateScene(m, data, &vis_options, nullptr, &camera, mjCAT_ALL, &scene);
     const cv::Size size = endoscope ? optics.renderSize() : cv::Size(options.overview_width_px, options.overview_height_px);
     const mjrRect viewport{0, 0, size.width, size.height};
     mjr_render(viewport, &scene, &render_context);
@@ -761,11 +807,11 @@ struct Simulation::Impl {
   }
 
   /// The true optical frame (OpenCV axes) of @p s, and the distance along its axis to the first surface.
-  Eigen::Isometry3d cameraPose(const WorldState& s, double* depth = nullptr) {
-    applyToMujoco(s);
+  Eigen::Isometry3d cameraPose(const WorldState& s, mjData* data, double* depth = nullptr) const {
+    applyToMujoco(s, data);
     Eigen::Isometry3d T = Eigen::Isometry3d::Identity();
-    const mjtNum* p = d->cam_xpos + 3 * endoscope_camera;
-    const mjtNum* R = d->cam_xmat + 9 * endoscope_camera;
+    const mjtNum* p = data->cam_xpos + 3 * endoscope_camera;
+    const mjtNum* R = data->cam_xmat + 9 * endoscope_camera;
     T.translation() << p[0], p[1], p[2];
     Eigen::Matrix3d R_wc;
     R_wc << R[0], R[1], R[2], R[3], R[4], R[5], R[6], R[7], R[8];
@@ -780,7 +826,7 @@ struct Simulation::Impl {
       mjtNum origin[3] = {p[0] + kSkip * z.x(), p[1] + kSkip * z.y(), p[2] + kSkip * z.z()};
       mjtNum direction[3] = {z.x(), z.y(), z.z()};
       int geom = -1;
-      const mjtNum distance = mj_ray(m, d, origin, direction, groups, 1, -1, &geom);
+      const mjtNum distance = mj_ray(m, data, origin, direction, groups, 1, -1, &geom);
       *depth = kSkip + (distance > 0 ? distance : 0.1);
     }
     return T;
@@ -788,10 +834,10 @@ struct Simulation::Impl {
 
   /// Image motion of the view centre between the exposure's start and end (raw-frame pixels): the
   /// surface point on the optical axis at the end, projected at the start.
-  cv::Point2d motionBlur(const WorldState& start, const WorldState& end) {
+  cv::Point2d motionBlur(const WorldState& start, const WorldState& end, mjData* data) const {
     double depth = 0.0;
-    const Eigen::Isometry3d T1 = cameraPose(end, &depth);
-    const Eigen::Isometry3d T0 = cameraPose(start);
+    const Eigen::Isometry3d T1 = cameraPose(end, data, &depth);
+    const Eigen::Isometry3d T0 = cameraPose(start, data);
     const Eigen::Vector3d P = T1 * Eigen::Vector3d(0, 0, depth);
     const Eigen::Vector3d c0 = T0.inverse() * P;
     if (c0.z() <= 1e-4) return {0, 0};
@@ -799,25 +845,37 @@ struct Simulation::Impl {
     return {-fx * c0.x() / c0.z(), -fy * c0.y() / c0.z()};
   }
 
-  cv::Mat renderEndoscope(const WorldState& state, std::int64_t frame_index, const WorldState* exposure_start = nullptr) {
+  /// The camera's first stage (its GL thread's; camera_d is its own): motion blur from the poses over the
+  /// exposure, the GL render and its read-back (with depth when highlights are on).
+  RawFrame renderStage(CameraJob job) {
+    const ImageConditions& ic = cond.image;
+    RawFrame raw;
+    if (job.has_exposure_start && ic.exposure_time_s > 0.0) raw.blur_px = motionBlur(job.exposure_start, job.state, camera_d);
+    const auto t0 = std::chrono::steady_clock::now();
+    raw.rgb = renderRaw(job.state, View::Endoscope, camera_d, ic.specular > 0.0 ? &raw.depth : nullptr);
+    raw.render_s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    raw.job = std::move(job);
+    return raw;
+  }
+
+  /// The camera's second stage (its optics thread's; ae_gain is its own): highlights, optics, saturation,
+  /// auto exposure, JPEG. @p frame_truth: what the frame went through.
+  cv::Mat opticsStage(const RawFrame& raw, FrameTruth& frame_truth) {
     const ImageConditions& ic = cond.image;
     detail::FrameEffects fx;
-    if (exposure_start && ic.exposure_time_s > 0.0) fx.blur_px = motionBlur(*exposure_start, state);
+    fx.blur_px = raw.blur_px;
     fx.gain = ae_gain;
     fx.black_level = ic.black_level;
     fx.haze = ic.haze;
-    cv::Mat depth;
     using Clock = std::chrono::steady_clock;
     const auto seconds = [](Clock::time_point a, Clock::time_point b) { return std::chrono::duration<double>(b - a).count(); };
-    const Clock::time_point t0 = Clock::now();
-    cv::Mat raw = renderRaw(state, View::Endoscope, ic.specular > 0.0 ? &depth : nullptr);
     const Clock::time_point t1 = Clock::now();
-    if (ic.specular > 0.0) fx.highlight_bottom_up = highlights(raw, depth);
+    if (ic.specular > 0.0) fx.highlight_bottom_up = highlights(raw.rgb, raw.depth);
     const Clock::time_point t2 = Clock::now();
     cv::Mat out;
-    optics.apply(raw, static_cast<std::uint64_t>(frame_index), out, fx);
+    optics.apply(raw.rgb, static_cast<std::uint64_t>(raw.job.step), out, fx);
     const Clock::time_point t3 = Clock::now();
-    frame_truth.render_s = seconds(t0, t1);
+    frame_truth.render_s = raw.render_s;
     frame_truth.highlights_s = ic.specular > 0.0 ? seconds(t1, t2) : 0.0;
     frame_truth.optics_s = seconds(t2, t3);
     frame_truth.motion_blur_px = fx.blur_px;
@@ -923,16 +981,173 @@ struct Simulation::Impl {
     return inside ? static_cast<double>(saturated) / static_cast<double>(inside) : 0.0;
   }
 
-  bool latestFrame(servo::Frame& frame) {
-    if (rendered_frame.sequence != capture_sequence) {
-      rendered_frame.image =
-          renderEndoscope(capture_state, capture_step, capture_has_exposure_start ? &capture_exposure_state : nullptr);
-      frame_truth.sequence = capture_sequence;
-      rendered_frame.time_s = capture_time;
-      rendered_frame.sequence = capture_sequence;
-    }
-    frame = rendered_frame;
+  // ---------------------------------------------------------------- the camera threads
+  // Every endoscope render (frames and renderEndoscope()) runs on the camera's two threads, in the order
+  // asked for: auto exposure sees the frames in that order, as before, so the pixels do not depend on who
+  // asks or when.
+  // The caller may go on while a frame's pixels are made (requestFrame, then waitFrame): the simulated
+  // world advances while the GL render and the optics of the last frame run.
+
+  /// Starts the pixels of the newest captured frame (once per frame); @p header gets its sequence and time,
+  /// no pixels. Called from the thread that advances the world. Rethrows the camera thread's failure (GL).
+  bool requestFrame(servo::Frame& header) {
+    header.image.release();
+    header.sequence = capture_sequence;
+    header.time_s = capture_time;
+    if (capture_sequence == 0) return true;  // nothing captured yet: no pixels, as before
+    if (requested_sequence == capture_sequence) return true;
+    CameraJob job;
+    job.state = capture_state;
+    job.has_exposure_start = capture_has_exposure_start;
+    if (capture_has_exposure_start) job.exposure_start = capture_exposure_state;
+    job.step = capture_step;
+    job.sequence = capture_sequence;
+    job.time_s = capture_time;
+    submit(std::move(job));
+    requested_sequence = capture_sequence;
     return true;
+  }
+
+  /// Fills @p frame's pixels (a frame from requestFrame), waiting for them. false if the frame is no longer
+  /// kept (more than kKeptFrames newer ones were made). Any thread. Rethrows the camera thread's failure.
+  bool waitFrame(servo::Frame& frame) {
+    if (frame.sequence == 0) return true;
+    std::unique_lock lock(camera_mutex);
+    if (frame.sequence > submitted_sequence) return false;  // never asked for
+    camera_changed.wait(lock, [&] { return camera_failure || camera_stopping || completed_sequence >= frame.sequence; });
+    if (camera_failure) std::rethrow_exception(camera_failure);
+    for (auto it = camera_results.rbegin(); it != camera_results.rend(); ++it) {
+      if (it->sequence != frame.sequence) continue;
+      frame.image = it->image;
+      frame.time_s = it->time_s;
+      return true;
+    }
+    return false;
+  }
+
+  bool latestFrame(servo::Frame& frame) {
+    requestFrame(frame);
+    if (!waitFrame(frame)) throw SimError("endoscope frame " + std::to_string(frame.sequence) + " was lost");
+    return true;
+  }
+
+  /// A one-off render of @p state (Simulation::renderEndoscope), in order with the frames.
+  cv::Mat renderNow(const WorldState& state, std::int64_t frame_index) {
+    CameraJob job;
+    job.state = state;
+    job.step = frame_index;
+    const std::uint64_t id = submit(std::move(job));
+    std::unique_lock lock(camera_mutex);
+    camera_changed.wait(lock, [&] { return camera_failure || camera_stopping || completed_job >= id; });
+    if (camera_failure) std::rethrow_exception(camera_failure);
+    return oneoff_image;
+  }
+
+  FrameTruth lastFrameTruth() {
+    std::lock_guard lock(camera_mutex);
+    return frame_truth;
+  }
+
+  std::uint64_t submit(CameraJob job) {
+    std::unique_lock lock(camera_mutex);
+    if (camera_failure) std::rethrow_exception(camera_failure);
+    if (!render_thread.joinable()) {
+      render_thread = std::thread([this] { renderLoop(); });
+      optics_thread = std::thread([this] { opticsLoop(); });
+    }
+    // Back-pressure: the world is never more than kMaxQueuedFrames frames ahead of its camera.
+    camera_changed.wait(lock, [&] { return camera_failure || camera_jobs.size() < kMaxQueuedFrames; });
+    if (camera_failure) std::rethrow_exception(camera_failure);
+    job.id = ++submitted_job;
+    if (job.sequence != 0) submitted_sequence = job.sequence;
+    camera_jobs.push_back(std::move(job));
+    lock.unlock();
+    camera_changed.notify_all();
+    return submitted_job;
+  }
+
+  // A failure of either stage stops the camera: every waiter, and the next request, get it.
+  void cameraFailed(std::exception_ptr failure) {
+    {
+      std::lock_guard lock(camera_mutex);
+      camera_failure = std::move(failure);
+    }
+    camera_changed.notify_all();
+  }
+
+  void renderLoop() {
+    for (;;) {
+      CameraJob job;
+      {
+        std::unique_lock lock(camera_mutex);
+        camera_changed.wait(lock, [&] { return camera_stopping || camera_failure || !camera_jobs.empty(); });
+        if (camera_stopping || camera_failure) return;
+        job = std::move(camera_jobs.front());
+        camera_jobs.pop_front();
+      }
+      camera_changed.notify_all();  // a place in the queue
+      RawFrame raw;
+      try {
+        raw = renderStage(std::move(job));
+      } catch (...) {
+        cameraFailed(std::current_exception());
+        return;
+      }
+      {
+        std::unique_lock lock(camera_mutex);
+        // One render ahead of the optics at most: the two stages overlap, the memory stays bounded.
+        camera_changed.wait(lock, [&] { return camera_stopping || camera_failure || raw_frames.size() < 2; });
+        if (camera_stopping || camera_failure) return;
+        raw_frames.push_back(std::move(raw));
+      }
+      camera_changed.notify_all();
+    }
+  }
+
+  void opticsLoop() {
+    for (;;) {
+      RawFrame raw;
+      {
+        std::unique_lock lock(camera_mutex);
+        camera_changed.wait(lock, [&] { return camera_stopping || camera_failure || !raw_frames.empty(); });
+        if (camera_stopping || camera_failure) return;
+        raw = std::move(raw_frames.front());
+        raw_frames.pop_front();
+      }
+      camera_changed.notify_all();
+      FrameTruth truth;
+      cv::Mat image;
+      try {
+        image = opticsStage(raw, truth);
+      } catch (...) {
+        cameraFailed(std::current_exception());
+        return;
+      }
+      {
+        std::lock_guard lock(camera_mutex);
+        truth.sequence = raw.job.sequence;
+        frame_truth = truth;
+        if (raw.job.sequence == 0) {
+          oneoff_image = image;
+        } else {
+          camera_results.push_back({raw.job.sequence, raw.job.time_s, image});
+          if (camera_results.size() > kKeptFrames) camera_results.pop_front();
+          completed_sequence = raw.job.sequence;
+        }
+        completed_job = raw.job.id;
+      }
+      camera_changed.notify_all();
+    }
+  }
+
+  void stopCamera() {
+    {
+      std::lock_guard lock(camera_mutex);
+      camera_stopping = true;
+    }
+    camera_changed.notify_all();
+    if (render_thread.joinable()) render_thread.join();
+    if (optics_thread.joinable()) optics_thread.join();
   }
 
   // ---------------------------------------------------------------- ground truth
@@ -941,7 +1156,7 @@ struct Simulation::Impl {
     GroundTruth g;
     g.time_s = time();
     g.q = q;
-    g.T_world_camera = cameraPose(s);
+    g.T_world_camera = cameraPose(s, d);
     const Wall w = wallFromKinematics(s);
     g.p_trocar_world = w.p_port;
     g.p_rcm_world = w.p_rcm;
@@ -1022,17 +1237,22 @@ void Simulation::advanceTo(double time_s) { impl_->advanceTo(time_s); }
 
 servo::RobotInterface& Simulation::robot() { return impl_->robot_port; }
 servo::CameraSource& Simulation::endoscopeCamera() { return impl_->camera_port; }
+bool Simulation::requestEndoscopeFrame(servo::Frame& header) { return impl_->requestFrame(header); }
+bool Simulation::waitEndoscopeFrame(servo::Frame& frame) { return impl_->waitFrame(frame); }
 servo::Clock& Simulation::clock() { return impl_->clock_port; }
 const EndoscopeCameraModel& Simulation::endoscopeCameraModel() const { return impl_->camera_model; }
 
-cv::Mat Simulation::renderEndoscope() { return impl_->renderEndoscope(impl_->currentState(), impl_->steps); }
+cv::Mat Simulation::renderEndoscope() { return impl_->renderNow(impl_->currentState(), impl_->steps); }
 cv::Mat Simulation::renderEndoscopeIdeal() {
-  return detail::Optics::toBgrTopDown(impl_->renderRaw(impl_->currentState(), Impl::View::Endoscope));
+  return detail::Optics::toBgrTopDown(impl_->renderRaw(impl_->currentState(), Impl::View::Endoscope, impl_->d));
 }
 cv::Mat Simulation::overviewImage() {
-  return detail::Optics::toBgrTopDown(impl_->renderRaw(impl_->currentState(), Impl::View::Overview));
+  return detail::Optics::toBgrTopDown(impl_->renderRaw(impl_->currentState(), Impl::View::Overview, impl_->d));
 }
-std::string Simulation::glBackend() const { return impl_->gl ? impl_->gl->backend() : ""; }
+std::string Simulation::glBackend() const {
+  std::lock_guard lock(impl_->render_mutex);
+  return impl_->gl ? impl_->gl->backend() : "";
+}
 
 void Simulation::setPhantomPose(const PhantomPose& pose) {
   impl_->phantom = pose;
@@ -1074,7 +1294,7 @@ InstrumentPose Simulation::instrumentPose(int instrument) const {
 GroundTruth Simulation::groundTruth() const { return impl_->groundTruth(); }
 LimitViolations Simulation::limitViolations() const { return impl_->violations; }
 void Simulation::resetLimitViolations() { impl_->violations = {}; }
-FrameTruth Simulation::frameTruth() const { return impl_->frame_truth; }
+FrameTruth Simulation::frameTruth() const { return impl_->lastFrameTruth(); }
 void Simulation::placeArm(const Eigen::VectorXd& q) {
   Impl& s = *impl_;
   if (q.size() != s.model.nq() || !q.allFinite() || (q.array() < s.q_lower.array()).any() ||

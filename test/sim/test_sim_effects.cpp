@@ -16,6 +16,8 @@
 #include <gtest/gtest.h>
 
 #include <filesystem>
+#include <thread>
+#include <vector>
 
 namespace pivot::sim {
 namespace {
@@ -233,6 +235,85 @@ TEST(SimEffects, FeatureDensityOfRealLaparoscopy) {
               realistic_density, ideal_density);
   EXPECT_GT(realistic_density, 0.6 * real);
   EXPECT_LT(realistic_density, 1.6 * real);
+}
+
+// The camera thread (requestEndoscopeFrame, waitEndoscopeFrame): a frame whose pixels are fetched later, on
+// another thread, while the world moves on, has the bytes of the frame rendered at once. The realistic
+// world: motion blur, auto exposure (which depends on the frames' order) and highlights all enter.
+TEST(SimEffects, AFrameFetchedLaterOnAnotherThreadIsTheFrameRenderedAtOnce) {
+  Options o = realistic();
+  o.light_intensity = 0.25;  // a dim light: auto exposure raises the gain from frame to frame
+  Simulation at_once(o), later(o);
+  for (Simulation* sim : {&at_once, &later}) {
+    placeAt(*sim, 0.07);
+    sim->setInstrumentPath(0, {{0.25, {0.0, 0.0, 0.14}}, {0.6, {0.1, 0.05, 0.16}}});
+  }
+  // The arm turning A6 at 0.2 rad/s during the frames (commands at 200 Hz): motion blur.
+  Eigen::VectorXd q = at_once.robot().readJointState().position;
+  auto advance = [&q](Simulation& sim, int frame) {
+    Eigen::VectorXd qk = q;
+    for (int i = 0; i < 6; ++i) {
+      qk[5] = q[5] + 0.2 * 0.005 * (6 * frame + i + 1);
+      ASSERT_TRUE(sim.robot().commandJointPositions(qk));
+      sim.step(0.005);
+    }
+  };
+  constexpr int kFrames = 10;
+  std::vector<servo::Frame> expected, headers;
+  for (int k = 0; k < kFrames; ++k) {
+    advance(at_once, k);
+    servo::Frame f;
+    ASSERT_TRUE(at_once.endoscopeCamera().latestFrame(f));
+    f.image = f.image.clone();
+    expected.push_back(f);
+    advance(later, k);
+    servo::Frame h;
+    ASSERT_TRUE(later.requestEndoscopeFrame(h));
+    EXPECT_TRUE(h.image.empty()) << "the request returns before the pixels";
+    headers.push_back(h);
+  }
+  later.step(0.5);  // the world goes on
+  std::vector<servo::Frame> fetched(kFrames);
+  std::thread worker([&] {
+    for (int k = 0; k < kFrames; ++k) {
+      fetched[static_cast<std::size_t>(k)] = headers[static_cast<std::size_t>(k)];
+      EXPECT_TRUE(later.waitEndoscopeFrame(fetched[static_cast<std::size_t>(k)]));
+    }
+  });
+  worker.join();
+  for (int k = 0; k < kFrames; ++k) {
+    const auto i = static_cast<std::size_t>(k);
+    EXPECT_EQ(fetched[i].sequence, expected[i].sequence);
+    EXPECT_EQ(fetched[i].time_s, expected[i].time_s);
+    ASSERT_FALSE(fetched[i].image.empty());
+    EXPECT_EQ(cv::norm(fetched[i].image, expected[i].image, cv::NORM_INF), 0.0) << "frame " << k;
+  }
+  // The effects were there: the gain moved and the image moved (otherwise the test proves little).
+  EXPECT_GT(at_once.frameTruth().exposure_gain, 1.05);
+  const cv::Point2d blur = at_once.frameTruth().motion_blur_px;
+  EXPECT_GT(std::hypot(blur.x, blur.y), 0.5);
+  EXPECT_GT(cv::norm(expected.front().image, expected.back().image, cv::NORM_L1) /
+                static_cast<double>(expected.front().image.total()),
+            1.0);
+}
+
+TEST(SimEffects, AFrameNoLongerKeptIsReportedLost) {
+  Options o = realistic();
+  Simulation sim(o);
+  placeAt(sim, 0.07);
+  servo::Frame first;
+  ASSERT_TRUE(sim.requestEndoscopeFrame(first));
+  for (int k = 0; k < 40; ++k) {
+    sim.step(1.0 / 30.0);
+    servo::Frame h;
+    ASSERT_TRUE(sim.requestEndoscopeFrame(h));
+  }
+  servo::Frame newest;
+  ASSERT_TRUE(sim.requestEndoscopeFrame(newest));
+  ASSERT_TRUE(sim.waitEndoscopeFrame(newest));
+  EXPECT_FALSE(newest.image.empty());
+  EXPECT_FALSE(sim.waitEndoscopeFrame(first)) << "32 newer frames were rendered since";
+  EXPECT_TRUE(first.image.empty());
 }
 
 }  // namespace

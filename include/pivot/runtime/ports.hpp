@@ -64,6 +64,14 @@ class CameraPort {
   /// The newest frame (pixels shared, not copied). frame.sequence increases per new frame;
   /// frame.time_s is its capture time on the runtime's Clock. @return false when none has arrived.
   virtual bool latestFrame(Frame& frame) = 0;
+  /// Two-phase delivery, for a camera whose pixels take time to make (a simulator renders them): the
+  /// newest frame's sequence and time at once, its pixels perhaps not yet (frame.image may be empty);
+  /// completeFrame then waits for them, on any thread. The runtime uses it so that its vision worker, not
+  /// the control thread, waits for the pixels. By default latestFrame, pixels included.
+  virtual bool latestFrameDeferred(Frame& frame) { return latestFrame(frame); }
+  /// Puts the pixels of a frame from latestFrameDeferred into @p frame.image, waiting for them (no-op when
+  /// it has them). @return false when they cannot be had (the frame is lost).
+  virtual bool completeFrame(Frame& frame) { return !frame.image.empty(); }
   /// The calibration (K, D, size) of the raw frames this camera delivers.
   virtual vision::CameraModel cameraModel() const = 0;
   /// Nominal frame rate (Hz), for watchdog defaults and pacing of recordings.

@@ -155,7 +155,8 @@ class Runtime {
   Telemetry telemetry() const;
   /// As telemetry(), into @p out (no allocation when out.session.path has the capacity).
   void telemetry(Telemetry& out) const;
-  /// The newest frame the control thread saw (for capture and display; pixels shared).
+  /// The newest frame with pixels the loop saw (for display; pixels shared). From a camera whose pixels
+  /// follow later (CameraPort::latestFrameDeferred, the simulator), the newest the vision worker received.
   bool latestFrame(Frame& frame) const;
 
   void setTickObserver(TickObserver observer);

@@ -9,12 +9,15 @@
 ///
 /// Time: the simulation runs on simulated time. The arm is integrated at the physics rate (1 kHz), the
 /// endoscope camera captures at its frame rate (30 Hz): a frame's image shows the world at its capture
-/// time, and it is rendered lazily when it is first asked for.
+/// time, and it is rendered when it is first asked for. Endoscope renders run on the simulation's two camera
+/// threads, a pipeline (the GL render of a frame overlaps the optics of the one before) that takes frames in
+/// the order asked for (auto exposure sees them in that order), so that the world may advance while a
+/// frame's pixels are made (requestEndoscopeFrame, waitEndoscopeFrame).
 ///
-/// @warning Threads: a Simulation is not thread-safe; call it from one thread at a time. Rendering makes
-/// the simulator's own headless GL context (EGL surfaceless, else OSMesa) current for the duration of
-/// each render and releases it afterwards, so successive calls may come from different threads, never
-/// concurrently.
+/// @warning Threads: a Simulation is not thread-safe; call it from one thread at a time, except
+/// waitEndoscopeFrame, which any thread may call. Rendering makes the simulator's own headless GL context
+/// (EGL surfaceless, else OSMesa) current for the duration of each render and releases it afterwards, so
+/// renders may come from different threads, never concurrently.
 
 #include <pivot/servo/ports.hpp>
 #include <pivot/sim/conditions.hpp>
@@ -188,8 +191,18 @@ class Simulation {
 
   // ---- what the controller sees (servo ports) ----
   servo::RobotInterface& robot();
-  /// The endoscope camera: latestFrame gives the last frame captured at or before time().
+  /// The endoscope camera: latestFrame gives the last frame captured at or before time(), rendered
+  /// (requestEndoscopeFrame then waitEndoscopeFrame).
   servo::CameraSource& endoscopeCamera();
+  /// Starts rendering the last frame captured at or before time() (once per frame) and returns at once:
+  /// @p header gets its sequence and capture time, no pixels (sequence 0: nothing captured yet). At most a
+  /// few frames are queued; beyond that it waits for the camera.
+  /// @throws SimError when the camera failed (e.g. no GL).
+  bool requestEndoscopeFrame(servo::Frame& header);
+  /// Waits for the pixels of a frame from requestEndoscopeFrame and puts them into @p frame.image. Safe
+  /// from any thread, concurrently with the world's. false if the frame is no longer kept (32 newer ones
+  /// were rendered since). @throws SimError when the camera failed.
+  bool waitEndoscopeFrame(servo::Frame& frame);
   /// A Clock on simulated time whose sleepUntil advances the simulation.
   servo::Clock& clock();
   /// The camera calibration of the raw endoscope frame (K, D scaled to endoscope_size_px, FOV circle).
