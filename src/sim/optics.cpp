@@ -200,13 +200,20 @@ void Optics::applyWithEffects(const cv::Mat& warped, const cv::Mat& highlight, s
   const float black = static_cast<float>(fx.black_level);
   const float range = (255.0f - black) / 255.0f;
   // The noise pool is all zeros when noise is off, and a frame without highlights reads a row of zeros:
-  // one branch-free loop (no libm rounding call per value), which the compiler vectorises.
+  // one branch-free loop (no libm rounding call per value). Per row, the per-pixel factors are spread to
+  // the three channels first (and the warped RGB swapped to BGR), so that the loop over the row's values
+  // runs on contiguous arrays, which the compiler vectorises; the arithmetic per value is the same, in
+  // the same order, so the bytes are those of the per-pixel loop.
+  const auto w3 = static_cast<std::size_t>(size.width) * 3;
+  std::vector<float> pixel_gain3(w3), specular3(w3), veil3(w3);
   const std::vector<float> no_highlight(highlight.empty() ? static_cast<std::size_t>(size.width) : 0, 0.0f);
+  cv::Mat warped_bgr;
+  cv::cvtColor(warped, warped_bgr, cv::COLOR_RGB2BGR);
   for (int v = 0; v < size.height; ++v) {
-    const std::uint8_t* src = warped.ptr<std::uint8_t>(v);
+    const std::uint8_t* src = warped_bgr.ptr<std::uint8_t>(v);
     std::uint8_t* dst = out.ptr<std::uint8_t>(v);
     const std::uint16_t* g = gain_.data() + static_cast<std::size_t>(v) * static_cast<std::size_t>(size.width);
-    const std::int16_t* n = noise + static_cast<std::size_t>(v) * static_cast<std::size_t>(size.width) * 3;
+    const std::int16_t* n = noise + static_cast<std::size_t>(v) * w3;
     const float* h = highlight.empty() ? no_highlight.data() : highlight.ptr<float>(v);
     for (int u = 0; u < size.width; ++u) {
       const float stop = static_cast<float>(g[u]);
@@ -214,12 +221,18 @@ void Optics::applyWithEffects(const cv::Mat& warped, const cv::Mat& highlight, s
       // Highlights only inside the field stop (g = 0 outside it).
       const float specular = std::min(stop, 1.0f) * h[u] * specular_gain;
       const float haze_veil = veil * stop;
-      for (int c = 0; c < 3; ++c) {
-        float value = static_cast<float>(src[3 * u + 2 - c]) * pixel_gain + specular;
-        value = clear * value + haze_veil + static_cast<float>(n[3 * u + c]);
-        value = black + std::clamp(value, 0.0f, 255.0f) * range;  // ≥ 0: rounding is + 0.5 and truncation
-        dst[3 * u + c] = static_cast<std::uint8_t>(static_cast<int>(value + 0.5f));
+      for (std::size_t c = 0; c < 3; ++c) {
+        const std::size_t i = 3 * static_cast<std::size_t>(u) + c;
+        pixel_gain3[i] = pixel_gain;
+        specular3[i] = specular;
+        veil3[i] = haze_veil;
       }
+    }
+    for (std::size_t i = 0; i < w3; ++i) {
+      float value = static_cast<float>(src[i]) * pixel_gain3[i] + specular3[i];
+      value = clear * value + veil3[i] + static_cast<float>(n[i]);
+      value = black + std::clamp(value, 0.0f, 255.0f) * range;  // ≥ 0: rounding is + 0.5 and truncation
+      dst[i] = static_cast<std::uint8_t>(static_cast<int>(value + 0.5f));
     }
   }
 }

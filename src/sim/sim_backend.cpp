@@ -369,6 +369,7 @@ class RealtimeWorld {
     const double sim0 = sim.time();
     double offset = 0.0;  // ≤ 0: simulated time given up when the simulator could not keep up or waited
     std::uint64_t applied = 0, last_frame = ~std::uint64_t{0};
+    std::deque<runtime::Frame> rendering;  // requested from the camera, pixels not yet made
     double next_overview = sim.time(), next_truth = sim.time();
     JointVector q_command;
     runtime::JointState state;
@@ -420,12 +421,22 @@ class RealtimeWorld {
       }
       time_changed_.notify_all();
 
-      runtime::Frame frame;
-      if (sim.endoscopeCamera().latestFrame(frame) && frame.sequence != last_frame) {
-        last_frame = frame.sequence;
-        frame.image = frame.image.clone();  // the simulator may reuse its buffer
+      // The camera's threads render while the physics goes on at its rate. A frame captured while two
+      // are still being made is not rendered (the frame rate drops, as when a capture chain cannot keep
+      // up), so the world never waits for its camera.
+      while (!rendering.empty() && sim.pollEndoscopeFrame(rendering.front())) {
+        runtime::Frame frame = rendering.front();
+        rendering.pop_front();
+        if (frame.image.empty()) continue;
         std::lock_guard lock(frame_mutex_);
         frame_ = frame;
+      }
+      if (rendering.size() < 2) {
+        runtime::Frame header;
+        if (sim.requestEndoscopeFrame(header) && header.sequence != 0 && header.sequence != last_frame) {
+          last_frame = header.sequence;
+          rendering.push_back(header);
+        }
       }
       if (sim.time() >= next_overview) {
         next_overview = sim.time() + overview_dt;

@@ -133,6 +133,8 @@ struct Simulation::Impl {
   mjrContext render_context{};
   bool gl_ready = false;
   std::mutex render_mutex;
+  std::mutex gl_name_mutex;
+  std::string gl_name;  // the GL backend, once made (glBackend())
 
   // Time and arm.
   std::int64_t steps = 0;
@@ -754,6 +756,10 @@ struct Simulation::Impl {
   void ensureGl() {
     if (gl_ready) return;
     gl = detail::createHeadlessContext(m->vis.global.offwidth, m->vis.global.offheight);
+    {
+      std::lock_guard lock(gl_name_mutex);
+      gl_name = gl->backend();
+    }
     mjv_defaultScene(&scene);
     mjv_defaultOption(&vis_options);
     mjr_defaultContext(&render_context);
@@ -1025,6 +1031,18 @@ struct Simulation::Impl {
     return false;
   }
 
+  /// waitFrame without the wait: false while the pixels are being made; true once the camera is done with
+  /// the frame: its pixels in frame.image, or none if it was lost (or never asked for).
+  bool pollFrame(servo::Frame& frame) {
+    {
+      std::lock_guard lock(camera_mutex);
+      if (camera_failure) std::rethrow_exception(camera_failure);
+      if (frame.sequence <= submitted_sequence && completed_sequence < frame.sequence) return false;
+    }
+    if (!waitFrame(frame)) frame.image.release();
+    return true;
+  }
+
   bool latestFrame(servo::Frame& frame) {
     requestFrame(frame);
     if (!waitFrame(frame)) throw SimError("endoscope frame " + std::to_string(frame.sequence) + " was lost");
@@ -1239,6 +1257,7 @@ servo::RobotInterface& Simulation::robot() { return impl_->robot_port; }
 servo::CameraSource& Simulation::endoscopeCamera() { return impl_->camera_port; }
 bool Simulation::requestEndoscopeFrame(servo::Frame& header) { return impl_->requestFrame(header); }
 bool Simulation::waitEndoscopeFrame(servo::Frame& frame) { return impl_->waitFrame(frame); }
+bool Simulation::pollEndoscopeFrame(servo::Frame& frame) { return impl_->pollFrame(frame); }
 servo::Clock& Simulation::clock() { return impl_->clock_port; }
 const EndoscopeCameraModel& Simulation::endoscopeCameraModel() const { return impl_->camera_model; }
 
@@ -1250,8 +1269,8 @@ cv::Mat Simulation::overviewImage() {
   return detail::Optics::toBgrTopDown(impl_->renderRaw(impl_->currentState(), Impl::View::Overview, impl_->d));
 }
 std::string Simulation::glBackend() const {
-  std::lock_guard lock(impl_->render_mutex);
-  return impl_->gl ? impl_->gl->backend() : "";
+  std::lock_guard lock(impl_->gl_name_mutex);  // not render_mutex: never waits for a render
+  return impl_->gl_name;
 }
 
 void Simulation::setPhantomPose(const PhantomPose& pose) {

@@ -2,6 +2,8 @@
 // repositioning and instruments in the image, and enough texture for a homography.
 #include <pivot/sim/simulation.hpp>
 
+#include <pivot/sim/backend.hpp>
+
 #include <pivot/vision/camera_model.hpp>
 #include <pivot/vision/fov_circle.hpp>
 #include <pivot/vision/homography.hpp>
@@ -12,6 +14,9 @@
 #include <opencv2/imgproc.hpp>
 
 #include <gtest/gtest.h>
+
+#include <chrono>
+#include <thread>
 
 namespace pivot::sim {
 namespace {
@@ -192,6 +197,54 @@ TEST(SimRender, OverviewShowsTheScene) {
   const cv::Mat overview = sim.overviewImage();
   EXPECT_EQ(overview.size(), cv::Size(sim.options().overview_width_px, sim.options().overview_height_px));
   EXPECT_GT(cv::mean(overview)[0], 15.0);
+}
+
+// The wall-clock world (the GUI's): its camera renders on the camera's threads while the simulation thread
+// keeps stepping the physics, so joint states keep coming during a render; frames arrive with pixels, in
+// order, stamped no later than the world's time.
+TEST(SimRender, TheRealTimeWorldStepsItsPhysicsWhileItsCameraRenders) {
+  BackendOptions o;
+  o.sim = testOptions();
+  o.realtime = true;
+  o.overview_rate_hz = 0.0;
+  runtime::Backends b = makeBackends(o);
+  std::uint64_t last_frame = 0, last_state = 0;
+  int frames = 0, states = 0;
+  double max_state_gap_ms = 0.0;
+  const auto start = std::chrono::steady_clock::now();
+  double max_gap_at_s = 0.0;
+  auto last_state_wall = start;
+  const auto end = std::chrono::steady_clock::now() + std::chrono::milliseconds(1500);
+  while (std::chrono::steady_clock::now() < end) {
+    runtime::JointState state;
+    if (b.robot->latestJointState(state) && state.sequence != last_state) {
+      const auto now = std::chrono::steady_clock::now();
+      if (states > 0) {
+        const double gap = std::chrono::duration<double, std::milli>(now - last_state_wall).count();
+        // After the start, when the camera's first render loads the GL driver (the dynamic loader's lock).
+        if (gap > max_state_gap_ms && std::chrono::duration<double>(now - start).count() > 0.6) {
+          max_state_gap_ms = gap;
+          max_gap_at_s = std::chrono::duration<double>(now - start).count();
+        }
+      }
+      last_state_wall = now;
+      last_state = state.sequence;
+      ++states;
+    }
+    runtime::Frame frame;
+    if (b.camera->latestFrame(frame) && frame.sequence != last_frame) {
+      EXPECT_GT(frame.sequence, last_frame);
+      EXPECT_EQ(frame.image.size(), b.camera->cameraModel().size());
+      EXPECT_LE(frame.time_s, b.clock->now());
+      last_frame = frame.sequence;
+      ++frames;
+    }
+    std::this_thread::sleep_for(std::chrono::microseconds(200));
+  }
+  std::printf("%d frames, %d joint states in 1.5 s; after 0.6 s the longest wait for a joint state %.1f ms (at %.2f s)\n", frames,
+              states, max_state_gap_ms, max_gap_at_s);
+  EXPECT_GE(frames, 5);
+  EXPECT_GE(states, 100);
 }
 
 }  // namespace

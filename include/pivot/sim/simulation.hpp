@@ -203,6 +203,9 @@ class Simulation {
   /// from any thread, concurrently with the world's. false if the frame is no longer kept (32 newer ones
   /// were rendered since). @throws SimError when the camera failed.
   bool waitEndoscopeFrame(servo::Frame& frame);
+  /// waitEndoscopeFrame without the wait: false while the pixels are being made; true once the camera is
+  /// done with the frame: the pixels in frame.image, or frame.image empty if the frame is lost.
+  bool pollEndoscopeFrame(servo::Frame& frame);
   /// A Clock on simulated time whose sleepUntil advances the simulation.
   servo::Clock& clock();
   /// The camera calibration of the raw endoscope frame (K, D scaled to endoscope_size_px, FOV circle).
