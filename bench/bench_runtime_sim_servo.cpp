@@ -5,9 +5,11 @@
 //  BM_ClosedLoopServo      a whole simulated servo on the runtime — 1 kHz physics, 200 Hz control, 30 Hz
 //                          endoscope frames rendered with optics, vision worker, controller — with SIFT and
 //                          ORB: real-time factor and per-frame vision work. Second argument: simulated image
-//                          latency in ms (0 = every frame processed; 100 = `pivot scenario`'s default, where
+//                          latency in ms (0 = every frame processed; 100 ≈ `pivot scenario`'s 2/30 s, where
 //                          the worker drops the frames that arrive while it is busy; 30 = every frame,
-//                          analysed while the next one is simulated and rendered).
+//                          analysed while the next one is simulated and rendered). The simulator renders on
+//                          its camera's two threads (GL, then optics), the vision worker waiting for the
+//                          pixels (CameraPort::completeFrame), so the control thread never waits for a render.
 //                          The vision work is measured on one core (cv::setNumThreads(1)); set
 //                          PIVOT_BENCH_CV_THREADS (any value) to leave OpenCV its own thread pool.
 #include <pivot/robot/endoscope.hpp>
@@ -165,21 +167,20 @@ void BM_ClosedLoopServo(benchmark::State& state) {
                  (realistic ? "realistic" : "ideal") + ", " + std::to_string(depth) + " in flight");
 }
 // Third argument: 1 = the realistic world (highlights, blur, AE, JPEG, the FRI arm, breathing), 0 = ideal; the
-// ratio of the two real-time factors of `pivot scenario`'s default (SIFT, 100 ms) is the cost of realism.
+// ratio of the two real-time factors at one frame in flight (SIFT, 100 ms) is the cost of realism.
 // Fourth: RuntimeOptions::vision_pipeline_depth (frames in flight; 1 = a frame arriving meanwhile is dropped).
 BENCHMARK(BM_ClosedLoopServo)
     ->Args({static_cast<int>(vision::Detector::Sift), 0, 1, 1})
     ->Args({static_cast<int>(vision::Detector::Orb), 0, 1, 1})
-    // Every frame processed: a result due within one camera period, so the worker analyses frame k on the
-    // second core while the control thread simulates frame k + 1 — but frame k + 1 is rendered only after
-    // frame k's result is applied.
+    // Every frame processed: a result due within one camera period, so the worker analyses frame k while
+    // the world simulates frame k + 1 — but frame k + 2 is asked for only after frame k's result is applied.
     ->Args({static_cast<int>(vision::Detector::Sift), 30, 1, 1})
     ->Args({static_cast<int>(vision::Detector::Sift), 30, 0, 1})
-    ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 1})  // `pivot scenario`'s default
+    ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 1})  // one frame in three, as `pivot scenario`
     ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 1})  // the same in the ideal world
     ->Args({static_cast<int>(vision::Detector::Orb), 100, 1, 1})
-    // Every frame processed at the default latency: four frames in flight, so the control thread renders
-    // frames k + 1 … k + 3 while the worker analyses frame k.
+    // Every frame processed at 0.1 s: four frames in flight, so the camera renders frames k + 1 … k + 3 while
+    // the worker analyses frame k.
     ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 4})
     ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 4})
     ->Args({static_cast<int>(vision::Detector::Orb), 100, 1, 4})

@@ -208,7 +208,10 @@ std::shared_ptr<const EncodedFrame> LiveSystem::nextFrame(Stream stream, std::ui
 }
 
 json LiveSystem::state() {
-  const runtime::Telemetry t = runtime_->telemetry();
+  runtime::Telemetry t = runtime_->telemetry();
+  // The session's own state now, not the last tick's snapshot of it: a client that reads the state after
+  // an accepted capture or execute sees it (the tick publishes its snapshot up to a period later).
+  runtime_->session().feedback(t.session);
   const servo::Feedback& fb = t.session;
   json s;
   s["state"] = servo::toString(fb.state);
