@@ -370,6 +370,7 @@ class RealtimeWorld {
     double offset = 0.0;  // ≤ 0: simulated time given up when the simulator could not keep up or waited
     std::uint64_t applied = 0, last_frame = ~std::uint64_t{0};
     std::deque<runtime::Frame> rendering;  // requested from the camera, pixels not yet made
+    bool overview_pending = false;
     double next_overview = sim.time(), next_truth = sim.time();
     JointVector q_command;
     runtime::JointState state;
@@ -438,11 +439,19 @@ class RealtimeWorld {
           rendering.push_back(header);
         }
       }
-      if (sim.time() >= next_overview) {
+      // The overview, too, is rendered on the camera's render thread; one at a time.
+      if (overview_pending) {
+        cv::Mat overview;
+        if (sim.pollOverview(overview)) {
+          overview_pending = false;
+          std::lock_guard lock(frame_mutex_);
+          overview_ = overview;
+        }
+      }
+      if (options_.overview_rate_hz > 0 && !overview_pending && sim.time() >= next_overview) {
         next_overview = sim.time() + overview_dt;
-        cv::Mat overview = sim.overviewImage().clone();
-        std::lock_guard lock(frame_mutex_);
-        overview_ = overview;
+        sim.requestOverview();
+        overview_pending = true;
       }
       if (sim.time() >= next_truth) {
         next_truth = sim.time() + kTruthPeriod_s;

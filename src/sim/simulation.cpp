@@ -195,6 +195,7 @@ struct Simulation::Impl {
     std::int64_t step = 0;        // the frame's physics step: its sensor noise
     std::uint64_t sequence = 0;   // 0: a one-off render (renderNow)
     double time_s = 0.0;
+    bool overview = false;        // the overview camera, no optics (requestOverview)
   };
   struct RawFrame {
     CameraJob job;
@@ -218,6 +219,9 @@ struct Simulation::Impl {
   std::deque<CameraResult> camera_results;
   std::uint64_t submitted_job = 0, completed_job = 0, submitted_sequence = 0, completed_sequence = 0;
   cv::Mat oneoff_image;
+  std::uint64_t overview_job = 0;  // the last overview asked for (requestOverview), 0: none
+  cv::Mat overview_image;          // its pixels once made (BGR, top-down)
+  bool overview_done = false;
   FrameTruth frame_truth;  // of the last render
   std::exception_ptr camera_failure;
   bool camera_stopping = false;
@@ -1043,6 +1047,25 @@ struct Simulation::Impl {
     return true;
   }
 
+  /// Starts an overview render of the current state on the camera's render thread (replacing one asked for
+  /// before and not yet taken); pollOverview gives it.
+  void requestOverview() {
+    CameraJob job;
+    job.state = currentState();
+    job.overview = true;
+    submit(std::move(job));
+  }
+  /// The overview asked for last, once made (then it is taken: the next call gives false until another).
+  bool pollOverview(cv::Mat& image) {
+    std::lock_guard lock(camera_mutex);
+    if (camera_failure) std::rethrow_exception(camera_failure);
+    if (!overview_done) return false;
+    image = overview_image;
+    overview_image.release();
+    overview_done = false;
+    return true;
+  }
+
   bool latestFrame(servo::Frame& frame) {
     requestFrame(frame);
     if (!waitFrame(frame)) throw SimError("endoscope frame " + std::to_string(frame.sequence) + " was lost");
@@ -1078,6 +1101,11 @@ struct Simulation::Impl {
     if (camera_failure) std::rethrow_exception(camera_failure);
     job.id = ++submitted_job;
     if (job.sequence != 0) submitted_sequence = job.sequence;
+    if (job.overview) {  // the newest overview replaces the one not yet taken
+      overview_job = job.id;
+      overview_done = false;
+      overview_image.release();
+    }
     camera_jobs.push_back(std::move(job));
     lock.unlock();
     camera_changed.notify_all();
@@ -1104,6 +1132,25 @@ struct Simulation::Impl {
         camera_jobs.pop_front();
       }
       camera_changed.notify_all();  // a place in the queue
+      if (job.overview) {
+        // No optics: finished here, without waiting for the optics thread.
+        cv::Mat image;
+        try {
+          image = detail::Optics::toBgrTopDown(renderRaw(job.state, View::Overview, camera_d));
+        } catch (...) {
+          cameraFailed(std::current_exception());
+          return;
+        }
+        {
+          std::lock_guard lock(camera_mutex);
+          if (job.id == overview_job) {
+            overview_image = image;
+            overview_done = true;
+          }
+        }
+        camera_changed.notify_all();
+        continue;
+      }
       RawFrame raw;
       try {
         raw = renderStage(std::move(job));
@@ -1258,6 +1305,8 @@ servo::CameraSource& Simulation::endoscopeCamera() { return impl_->camera_port; 
 bool Simulation::requestEndoscopeFrame(servo::Frame& header) { return impl_->requestFrame(header); }
 bool Simulation::waitEndoscopeFrame(servo::Frame& frame) { return impl_->waitFrame(frame); }
 bool Simulation::pollEndoscopeFrame(servo::Frame& frame) { return impl_->pollFrame(frame); }
+void Simulation::requestOverview() { impl_->requestOverview(); }
+bool Simulation::pollOverview(cv::Mat& image) { return impl_->pollOverview(image); }
 servo::Clock& Simulation::clock() { return impl_->clock_port; }
 const EndoscopeCameraModel& Simulation::endoscopeCameraModel() const { return impl_->camera_model; }
 

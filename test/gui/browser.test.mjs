@@ -119,7 +119,11 @@ try {
   await page.keyboard.down('ArrowUp');
   await waitState((s) => s.velocity.moving, 'motion while ↑ is held', 5000);
   await sleep(1500);
-  assert.ok((await state()).velocity.moving, 'motion stopped while the key was still held');
+  // Moving within the last 50 ms (ten control periods): `moving` alone is false at a tick that had no new
+  // joint state (the arm holds its set-point for that tick), which a loaded machine makes now and then.
+  const held = await state();
+  assert.ok(held.velocity.last_moving_time_s >= held.time_s - 0.05,
+    `motion stopped while the key was still held (last moving ${held.velocity.last_moving_time_s} s, now ${held.time_s} s)`);
   await page.keyboard.up('ArrowUp');
   const released = await waitState((s) => !s.velocity.moving && s.velocity.qd_norm === 0, 'stop on release', 2000);
   assert.equal(released.state, 'manual');

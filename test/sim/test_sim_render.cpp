@@ -199,14 +199,14 @@ TEST(SimRender, OverviewShowsTheScene) {
   EXPECT_GT(cv::mean(overview)[0], 15.0);
 }
 
-// The wall-clock world (the GUI's): its camera renders on the camera's threads while the simulation thread
-// keeps stepping the physics, so joint states keep coming during a render; frames arrive with pixels, in
-// order, stamped no later than the world's time.
+// The wall-clock world (the GUI's): its camera renders the endoscope frames and the overview on the camera's
+// threads while the simulation thread keeps stepping the physics, so joint states keep coming during a
+// render; frames arrive with pixels, in order, stamped no later than the world's time; overviews arrive.
 TEST(SimRender, TheRealTimeWorldStepsItsPhysicsWhileItsCameraRenders) {
   BackendOptions o;
   o.sim = testOptions();
   o.realtime = true;
-  o.overview_rate_hz = 0.0;
+  o.overview_rate_hz = 10.0;  // the GUI's
   runtime::Backends b = makeBackends(o);
   std::uint64_t last_frame = 0, last_state = 0;
   int frames = 0, states = 0;
@@ -245,6 +245,9 @@ TEST(SimRender, TheRealTimeWorldStepsItsPhysicsWhileItsCameraRenders) {
               states, max_state_gap_ms, max_gap_at_s);
   EXPECT_GE(frames, 5);
   EXPECT_GE(states, 100);
+  const cv::Mat overview = b.world->overviewImage();
+  ASSERT_FALSE(overview.empty());
+  EXPECT_EQ(overview.type(), CV_8UC3);
 }
 
 }  // namespace

@@ -218,6 +218,11 @@ class Simulation {
   cv::Mat renderEndoscopeIdeal();
   /// The overview camera of the arm and phantom (body wall drawn translucent), BGR.
   cv::Mat overviewImage();
+  /// overviewImage without the wait: starts rendering the current state on the camera's render thread
+  /// (replacing an overview asked for before and not yet taken) and returns at once.
+  void requestOverview();
+  /// The overview asked for last, once rendered; then taken (false again until the next is made).
+  bool pollOverview(cv::Mat& image);
   /// "egl" or "osmesa" once a render happened, else "".
   std::string glBackend() const;
 
