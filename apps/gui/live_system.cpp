@@ -338,9 +338,12 @@ Reply LiveSystem::refusal(servo::Reason reason) const {
 
 Reply LiveSystem::twist(const std::array<double, 6>& twist_camera) {
   const servo::Vector6d twist = Eigen::Map<const servo::Vector6d>(twist_camera.data());
+  // The runtime stamps the twist with its clock's now(), at or after this reading: the dead-man ends the
+  // motion manual_twist_timeout_s after the stamp unless a new twist comes.
+  const double time_s = runtime_->clock().now();
   const servo::Response r = runtime_->twist(twist);
   if (!r) return refusal(r.reason);
-  return Reply::ok();
+  return Reply::ok({{"time_s", time_s}});
 }
 
 Reply LiveSystem::capture() {

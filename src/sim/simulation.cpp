@@ -1121,17 +1121,22 @@ struct Simulation::Impl {
     camera_changed.notify_all();
   }
 
+  /// Waits for the next item of @p queue and takes it; false once the camera stops or failed.
+  template <class T>
+  bool takeNext(std::deque<T>& queue, T& item) {
+    {
+      std::unique_lock lock(camera_mutex);
+      camera_changed.wait(lock, [&] { return camera_stopping || camera_failure || !queue.empty(); });
+      if (camera_stopping || camera_failure) return false;
+      item = std::move(queue.front());
+      queue.pop_front();
+    }
+    camera_changed.notify_all();  // a place in the queue
+    return true;
+  }
+
   void renderLoop() {
-    for (;;) {
-      CameraJob job;
-      {
-        std::unique_lock lock(camera_mutex);
-        camera_changed.wait(lock, [&] { return camera_stopping || camera_failure || !camera_jobs.empty(); });
-        if (camera_stopping || camera_failure) return;
-        job = std::move(camera_jobs.front());
-        camera_jobs.pop_front();
-      }
-      camera_changed.notify_all();  // a place in the queue
+    for (CameraJob job; takeNext(camera_jobs, job);) {
       if (job.overview) {
         // No optics: finished here, without waiting for the optics thread.
         cv::Mat image;
@@ -1170,16 +1175,7 @@ struct Simulation::Impl {
   }
 
   void opticsLoop() {
-    for (;;) {
-      RawFrame raw;
-      {
-        std::unique_lock lock(camera_mutex);
-        camera_changed.wait(lock, [&] { return camera_stopping || camera_failure || !raw_frames.empty(); });
-        if (camera_stopping || camera_failure) return;
-        raw = std::move(raw_frames.front());
-        raw_frames.pop_front();
-      }
-      camera_changed.notify_all();
+    for (RawFrame raw; takeNext(raw_frames, raw);) {
       FrameTruth truth;
       cv::Mat image;
       try {

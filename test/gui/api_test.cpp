@@ -204,8 +204,11 @@ TEST_F(ApiTest, SecondControllingClientIsViewOnly) {
 }
 
 TEST_F(ApiTest, DeadManStopsTeleoperationWithinTwoTenthsOfASecond) {
-  const double before = live->state()["sim_time_s"].get<double>();
-  ASSERT_EQ(live->post("/api/twist", {{"twist", kInsert}}).status, 200);
+  const auto twist = live->post("/api/twist", {{"twist", kInsert}});
+  ASSERT_EQ(twist.status, 200);
+  // The runtime's clock when the twist was taken (at or before its stamp). Not the state's sim_time_s read
+  // before the request: on the wall-clock world the request itself takes simulated time.
+  const double before = twist.json()["time_s"].get<double>();
   // The client now goes silent: no refresh, no release.
   const json moving = live->waitFor([](const json& s) { return s["velocity"]["moving"].get<bool>(); }, 5.0);
   ASSERT_TRUE(moving["velocity"]["moving"]) << "the twist never moved the arm: " << moving.dump();
@@ -214,7 +217,7 @@ TEST_F(ApiTest, DeadManStopsTeleoperationWithinTwoTenthsOfASecond) {
   }, 5.0);
   ASSERT_FALSE(stopped["velocity"]["moving"]);
   const double last_moving = stopped["velocity"]["last_moving_time_s"].get<double>();
-  // The twist was accepted at or after `before` (simulated time); motion must end 0.2 s after it.
+  // The twist was stamped at or after `before` (simulated time); motion must end 0.2 s after it (+ a tick).
   EXPECT_LE(last_moving - before, 0.2 + 0.011);
   EXPECT_EQ(stopped["state"], "manual");
 }
