@@ -190,7 +190,7 @@ class SimulatedCamera final : public runtime::CameraPort {
   explicit SimulatedCamera(std::shared_ptr<SimulatedWorld> w) : w_(std::move(w)) {}
   std::string name() const override { return w_->sim.endoscopeCamera().name(); }
   bool latestFrame(runtime::Frame& frame) override { return w_->sim.endoscopeCamera().latestFrame(frame); }
-  // The world advances while the camera thread renders; the runtime's vision worker waits for the pixels.
+  // The world advances while the camera's threads render; the runtime's vision worker waits for the pixels.
   bool latestFrameDeferred(runtime::Frame& frame) override { return w_->sim.requestEndoscopeFrame(frame); }
   bool completeFrame(runtime::Frame& frame) override {
     if (!frame.image.empty()) return true;

@@ -184,7 +184,7 @@ struct Simulation::Impl {
   // Exposure: the state when the next frame's exposure began (for motion blur).
   WorldState exposure_start_state, capture_exposure_state;
   bool has_exposure_start = false, capture_has_exposure_start = false;
-  std::uint64_t requested_sequence = 0;  // the newest frame handed to the camera thread
+  std::uint64_t requested_sequence = 0;  // the newest frame handed to the camera
 
   // The camera (requestFrame … renderLoop, opticsLoop): two threads in a pipeline, the GL render of a frame
   // overlapping the optics of the one before; the jobs, the frames made, the render's mjData, the AE.
@@ -734,7 +734,7 @@ struct Simulation::Impl {
     return T;
   }
 
-  /// Poses @p data (the simulation's own d, or the camera thread's) at @p s: kinematics, cameras, lights.
+  /// Poses @p data (the simulation's own d, or the camera's render thread's) at @p s: kinematics, cameras, lights.
   void applyToMujoco(const WorldState& s, mjData* data) const {
     setArmQpos(s.q, data);
     auto setMocap = [data](int id, const Eigen::Isometry3d& T) {
@@ -781,7 +781,7 @@ struct Simulation::Impl {
   enum class View { Endoscope, Overview };
 
   /// Renders @p state from @p view; returns RGB rows bottom-up.
-  /// @p data: the mjData to pose at @p state (the camera thread renders with its own).
+  /// @p data: the mjData to pose at @p state (the camera's render thread renders with its own).
   cv::Mat renderRaw(const WorldState& state, View view, mjData* data, cv::Mat* depth_bottom_up = nullptr) {
     std::lock_guard<std::mutex> lock(render_mutex);
     if (!gl_ready) {
@@ -999,7 +999,7 @@ struct Simulation::Impl {
   // world advances while the GL render and the optics of the last frame run.
 
   /// Starts the pixels of the newest captured frame (once per frame); @p header gets its sequence and time,
-  /// no pixels. Called from the thread that advances the world. Rethrows the camera thread's failure (GL).
+  /// no pixels. Called from the thread that advances the world. Rethrows a failure of the camera's threads (GL).
   bool requestFrame(servo::Frame& header) {
     header.image.release();
     header.sequence = capture_sequence;
@@ -1019,7 +1019,7 @@ struct Simulation::Impl {
   }
 
   /// Fills @p frame's pixels (a frame from requestFrame), waiting for them. false if the frame is no longer
-  /// kept (more than kKeptFrames newer ones were made). Any thread. Rethrows the camera thread's failure.
+  /// kept (more than kKeptFrames newer ones were made). Any thread. Rethrows a failure of the camera's threads.
   bool waitFrame(servo::Frame& frame) {
     if (frame.sequence == 0) return true;
     std::unique_lock lock(camera_mutex);
