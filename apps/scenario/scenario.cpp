@@ -515,9 +515,9 @@ class Runner {
     vision::TargetTracker tracker(tracker_params);
     std::vector<double> mpd;
     if (!tracker.setTarget(goal.image, goal.features)) return mpd;
-    // As often as the servo analyses: every frame, or one per latency / frames in flight (one on a wall clock).
-    const int in_flight = runtime_.clock().simulated() ? runtime_.options().vision_pipeline_depth : 1;
-    const double step = std::max(options_.vision_latency_s / in_flight, 1.0 / runtime_.backends().camera->frameRate());
+    // As often as the servo analyses: every frame, or one per latency / frames in flight.
+    const double step = std::max(options_.vision_latency_s / runtime_.visionPipelineDepth(),
+                                 1.0 / runtime_.backends().camera->frameRate());
     const double end = runtime_.clock().now() + breath_period_s_;
     std::uint64_t last_sequence = ~std::uint64_t{0};
     while (runtime_.clock().now() + 1e-9 < end) {

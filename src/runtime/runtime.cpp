@@ -235,6 +235,10 @@ struct Runtime::Impl {
   double mean_period = 0.0, max_period = 0.0;
   std::uint64_t stat_ticks = 0, stat_periods = 0;
 
+  /// The frames in flight at most: RuntimeOptions::vision_pipeline_depth on a simulated clock; a wall clock
+  /// keeps one, its worker's own time being the latency.
+  std::size_t visionPipelineDepth() const { return simulated ? in_flight.size() : 1; }
+
   void visionTick(double now, bool servoing) {
     if (!options.vision) return;
     // 1. The results that are due, oldest first.
@@ -268,9 +272,7 @@ struct Runtime::Impl {
       newest_frame = frame_tmp;
       have_newest_frame = true;
     }
-    // A wall clock keeps one frame in flight: its worker's own time is the latency.
-    const std::size_t depth = simulated ? in_flight.size() : 1;
-    if (in_flight_count >= depth) {
+    if (in_flight_count >= visionPipelineDepth()) {
       ++frames_dropped;  // the pipeline is full: dropped, never queued beyond it
       return;
     }
@@ -479,6 +481,7 @@ servo::ServoSession& Runtime::session() { return *impl_->session; }
 const Backends& Runtime::backends() const { return impl_->backends; }
 const robot::RobotModel& Runtime::model() const { return impl_->model; }
 const RuntimeOptions& Runtime::options() const { return impl_->options; }
+int Runtime::visionPipelineDepth() const { return static_cast<int>(impl_->visionPipelineDepth()); }
 Recorder& Runtime::recorder() { return impl_->recorder; }
 Clock& Runtime::clock() { return *impl_->backends.clock; }
 bool Runtime::running() const { return impl_->running.load(); }

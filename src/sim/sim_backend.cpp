@@ -191,7 +191,10 @@ class SimulatedCamera final : public runtime::CameraPort {
   std::string name() const override { return w_->sim.endoscopeCamera().name(); }
   bool latestFrame(runtime::Frame& frame) override { return w_->sim.endoscopeCamera().latestFrame(frame); }
   // The world advances while the camera's threads render; the runtime's vision worker waits for the pixels.
-  bool latestFrameDeferred(runtime::Frame& frame) override { return w_->sim.requestEndoscopeFrame(frame); }
+  bool latestFrameDeferred(runtime::Frame& frame) override {
+    w_->sim.requestEndoscopeFrame(frame);
+    return true;  // as latestFrame: a frame (sequence 0, no pixels, before the first capture)
+  }
   bool completeFrame(runtime::Frame& frame) override {
     if (!frame.image.empty()) return true;
     try {
@@ -434,7 +437,8 @@ class RealtimeWorld {
       }
       if (rendering.size() < 2) {
         runtime::Frame header;
-        if (sim.requestEndoscopeFrame(header) && header.sequence != 0 && header.sequence != last_frame) {
+        sim.requestEndoscopeFrame(header);
+        if (header.sequence != 0 && header.sequence != last_frame) {
           last_frame = header.sequence;
           rendering.push_back(header);
         }

@@ -188,14 +188,19 @@ struct Simulation::Impl {
 
   // The camera (requestFrame … renderLoop, opticsLoop): two threads in a pipeline, the GL render of a frame
   // overlapping the optics of the one before; the jobs, the frames made, the render's mjData, the AE.
+  enum class JobKind {
+    Frame,     // a captured frame (requestFrame): kept for waitFrame
+    OneOff,    // renderEndoscope() of the current state (renderNow)
+    Overview,  // the overview camera, no optics (requestOverview)
+  };
   struct CameraJob {
+    JobKind kind = JobKind::Frame;
     std::uint64_t id = 0;
     WorldState state, exposure_start;
     bool has_exposure_start = false;
     std::int64_t step = 0;        // the frame's physics step: its sensor noise
-    std::uint64_t sequence = 0;   // 0: a one-off render (renderNow)
+    std::uint64_t sequence = 0;   // the frame's (Frame jobs)
     double time_s = 0.0;
-    bool overview = false;        // the overview camera, no optics (requestOverview)
   };
   struct RawFrame {
     CameraJob job;
@@ -1000,12 +1005,14 @@ struct Simulation::Impl {
 
   /// Starts the pixels of the newest captured frame (once per frame); @p header gets its sequence and time,
   /// no pixels. Called from the thread that advances the world. Rethrows a failure of the camera's threads (GL).
-  bool requestFrame(servo::Frame& header) {
+  void requestFrame(servo::Frame& header) {
     header.image.release();
     header.sequence = capture_sequence;
     header.time_s = capture_time;
-    if (capture_sequence == 0) return true;  // nothing captured yet: no pixels, as before
-    if (requested_sequence == capture_sequence) return true;
+    if (capture_sequence == 0) return;  // nothing captured yet: no pixels, as before
+    // requested_sequence: the world thread's own copy of submitted_sequence, so that a request for a frame
+    // already asked for (every control tick while servoing) takes no lock.
+    if (requested_sequence == capture_sequence) return;
     CameraJob job;
     job.state = capture_state;
     job.has_exposure_start = capture_has_exposure_start;
@@ -1015,7 +1022,6 @@ struct Simulation::Impl {
     job.time_s = capture_time;
     submit(std::move(job));
     requested_sequence = capture_sequence;
-    return true;
   }
 
   /// Fills @p frame's pixels (a frame from requestFrame), waiting for them. false if the frame is no longer
@@ -1052,7 +1058,7 @@ struct Simulation::Impl {
   void requestOverview() {
     CameraJob job;
     job.state = currentState();
-    job.overview = true;
+    job.kind = JobKind::Overview;
     submit(std::move(job));
   }
   /// The overview asked for last, once made (then it is taken: the next call gives false until another).
@@ -1075,6 +1081,7 @@ struct Simulation::Impl {
   /// A one-off render of @p state (Simulation::renderEndoscope), in order with the frames.
   cv::Mat renderNow(const WorldState& state, std::int64_t frame_index) {
     CameraJob job;
+    job.kind = JobKind::OneOff;
     job.state = state;
     job.step = frame_index;
     const std::uint64_t id = submit(std::move(job));
@@ -1100,8 +1107,8 @@ struct Simulation::Impl {
     camera_changed.wait(lock, [&] { return camera_failure || camera_jobs.size() < kMaxQueuedFrames; });
     if (camera_failure) std::rethrow_exception(camera_failure);
     job.id = ++submitted_job;
-    if (job.sequence != 0) submitted_sequence = job.sequence;
-    if (job.overview) {  // the newest overview replaces the one not yet taken
+    if (job.kind == JobKind::Frame) submitted_sequence = job.sequence;
+    if (job.kind == JobKind::Overview) {  // the newest overview replaces the one not yet taken
       overview_job = job.id;
       overview_done = false;
       overview_image.release();
@@ -1137,7 +1144,7 @@ struct Simulation::Impl {
 
   void renderLoop() {
     for (CameraJob job; takeNext(camera_jobs, job);) {
-      if (job.overview) {
+      if (job.kind == JobKind::Overview) {
         // No optics: finished here, without waiting for the optics thread.
         cv::Mat image;
         try {
@@ -1188,7 +1195,7 @@ struct Simulation::Impl {
         std::lock_guard lock(camera_mutex);
         truth.sequence = raw.job.sequence;
         frame_truth = truth;
-        if (raw.job.sequence == 0) {
+        if (raw.job.kind == JobKind::OneOff) {
           oneoff_image = image;
         } else {
           camera_results.push_back({raw.job.sequence, raw.job.time_s, image});
@@ -1298,7 +1305,7 @@ void Simulation::advanceTo(double time_s) { impl_->advanceTo(time_s); }
 
 servo::RobotInterface& Simulation::robot() { return impl_->robot_port; }
 servo::CameraSource& Simulation::endoscopeCamera() { return impl_->camera_port; }
-bool Simulation::requestEndoscopeFrame(servo::Frame& header) { return impl_->requestFrame(header); }
+void Simulation::requestEndoscopeFrame(servo::Frame& header) { impl_->requestFrame(header); }
 bool Simulation::waitEndoscopeFrame(servo::Frame& frame) { return impl_->waitFrame(frame); }
 bool Simulation::pollEndoscopeFrame(servo::Frame& frame) { return impl_->pollFrame(frame); }
 void Simulation::requestOverview() { impl_->requestOverview(); }

@@ -268,7 +268,7 @@ TEST(SimEffects, AFrameFetchedLaterOnAnotherThreadIsTheFrameRenderedAtOnce) {
     expected.push_back(f);
     advance(later, k);
     servo::Frame h;
-    ASSERT_TRUE(later.requestEndoscopeFrame(h));
+    later.requestEndoscopeFrame(h);
     EXPECT_TRUE(h.image.empty()) << "the request returns before the pixels";
     headers.push_back(h);
   }
@@ -302,14 +302,14 @@ TEST(SimEffects, AFrameNoLongerKeptIsReportedLost) {
   Simulation sim(o);
   placeAt(sim, 0.07);
   servo::Frame first;
-  ASSERT_TRUE(sim.requestEndoscopeFrame(first));
+  sim.requestEndoscopeFrame(first);
   for (int k = 0; k < 40; ++k) {
     sim.step(1.0 / 30.0);
     servo::Frame h;
-    ASSERT_TRUE(sim.requestEndoscopeFrame(h));
+    sim.requestEndoscopeFrame(h);
   }
   servo::Frame newest;
-  ASSERT_TRUE(sim.requestEndoscopeFrame(newest));
+  sim.requestEndoscopeFrame(newest);
   ASSERT_TRUE(sim.waitEndoscopeFrame(newest));
   EXPECT_FALSE(newest.image.empty());
   EXPECT_FALSE(sim.waitEndoscopeFrame(first)) << "32 newer frames were rendered since";

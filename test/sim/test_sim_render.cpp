@@ -203,8 +203,7 @@ TEST(SimRender, OverviewShowsTheScene) {
 // threads while the simulation thread keeps stepping the physics, so joint states keep coming during a
 // render; frames arrive with pixels, in order, stamped no later than the world's time; overviews arrive.
 TEST(SimRender, TheRealTimeWorldStepsItsPhysicsWhileItsCameraRenders) {
-  BackendOptions o;
-  o.sim = testOptions();
+  BackendOptions o;  // the realistic world, as `pivot gui` runs it (its renders are the heavier)
   o.realtime = true;
   o.overview_rate_hz = 10.0;  // the GUI's
   runtime::Backends b = makeBackends(o);

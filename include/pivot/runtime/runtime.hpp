@@ -122,6 +122,9 @@ class Runtime {
   const Backends& backends() const;
   const robot::RobotModel& model() const;
   const RuntimeOptions& options() const;
+  /// The frames the vision worker may have in flight: options().vision_pipeline_depth on a simulated clock,
+  /// one on a wall clock (the worker's own time is the latency there).
+  int visionPipelineDepth() const;
   Recorder& recorder();
   Clock& clock();
 

@@ -198,7 +198,7 @@ class Simulation {
   /// @p header gets its sequence and capture time, no pixels (sequence 0: nothing captured yet). At most a
   /// few frames are queued; beyond that it waits for the camera.
   /// @throws SimError when the camera failed (e.g. no GL).
-  bool requestEndoscopeFrame(servo::Frame& header);
+  void requestEndoscopeFrame(servo::Frame& header);
   /// Waits for the pixels of a frame from requestEndoscopeFrame and puts them into @p frame.image. Safe
   /// from any thread, concurrently with the world's. false if the frame is no longer kept (32 newer ones
   /// were rendered since). @throws SimError when the camera failed.
