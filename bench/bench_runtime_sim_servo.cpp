@@ -79,7 +79,8 @@ BENCHMARK(BM_RuntimeControlTick)->Arg(7)->Arg(6)->Unit(benchmark::kMicrosecond);
 // A scene with one stored view (7 cm inserted) and the scope turned away from it by 8°.
 struct Loop {
   /// @param realistic the default realistic conditions (true) or the ideal world
-  Loop(vision::Detector detector, double latency_s, bool realistic = true, int pipeline_depth = 1) {
+  Loop(vision::Detector detector, double latency_s, bool realistic = true, int pipeline_depth = 1,
+       bool trilinear = false) {
     servo::SessionParams params;
     params.homography.detector = detector;
     runtime::RuntimeOptions options;
@@ -87,6 +88,7 @@ struct Loop {
     options.vision_pipeline_depth = pipeline_depth;
     sim::BackendOptions sim_options;
     if (!realistic) sim_options.sim.conditions = sim::loadConditions("ideal");
+    sim_options.sim.conditions.image.trilinear_texture_filter = trilinear;
     ports = sim::makeBackends(sim_options);
     rt = std::make_unique<runtime::Runtime>(model, robot::tiltEndoscope(), ports, params, options);
     rt->start();
@@ -121,12 +123,13 @@ void BM_ClosedLoopServo(benchmark::State& state) {
   const double latency_s = 1e-3 * static_cast<double>(state.range(1));
   const bool realistic = state.range(2) != 0;
   const int depth = state.range(3) > 0 ? static_cast<int>(state.range(3)) : 1;
+  const bool trilinear = state.range(4) != 0;
   double simulated = 0, wall = 0, vision_work = 0;
   std::uint64_t frames = 0, dropped = 0;
   int converged = 0;
   for (auto _ : state) {
     state.PauseTiming();
-    Loop loop(detector, latency_s, realistic, depth);
+    Loop loop(detector, latency_s, realistic, depth, trilinear);
     if (!loop.rt->execute(0)) {
       state.SkipWithError("execute refused");
       return;
@@ -164,26 +167,30 @@ void BM_ClosedLoopServo(benchmark::State& state) {
   state.counters["converged"] = static_cast<double>(converged) / static_cast<double>(state.iterations());
   state.counters["frames_processed"] = static_cast<double>(frames) / static_cast<double>(state.iterations());
   state.SetLabel(std::string(vision::toString(detector)) + ", image latency " + std::to_string(state.range(1)) + " ms, " +
-                 (realistic ? "realistic" : "ideal") + ", " + std::to_string(depth) + " in flight");
+                 (realistic ? "realistic" : "ideal") + ", " + std::to_string(depth) + " in flight" +
+                 (trilinear ? ", trilinear textures" : ""));
 }
 // Third argument: 1 = the realistic world (highlights, blur, AE, JPEG, the FRI arm, breathing), 0 = ideal; the
 // ratio of the two real-time factors at one frame in flight (SIFT, 100 ms) is the cost of realism.
 // Fourth: RuntimeOptions::vision_pipeline_depth (frames in flight; 1 = a frame arriving meanwhile is dropped).
+// Fifth: 1 = the trilinear texture filter of the builds before 2026-12-18
+// (sim::ImageConditions::trilinear_texture_filter), 0 = today's bilinear one: the same loop, for a ratio.
 BENCHMARK(BM_ClosedLoopServo)
-    ->Args({static_cast<int>(vision::Detector::Sift), 0, 1, 1})
-    ->Args({static_cast<int>(vision::Detector::Orb), 0, 1, 1})
+    ->Args({static_cast<int>(vision::Detector::Sift), 0, 1, 1, 0})
+    ->Args({static_cast<int>(vision::Detector::Orb), 0, 1, 1, 0})
     // Every frame processed: a result due within one camera period, so the worker analyses frame k while
     // the world simulates frame k + 1 — but frame k + 2 is asked for only after frame k's result is applied.
-    ->Args({static_cast<int>(vision::Detector::Sift), 30, 1, 1})
-    ->Args({static_cast<int>(vision::Detector::Sift), 30, 0, 1})
-    ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 1})  // one frame in three, as `pivot scenario`
-    ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 1})  // the same in the ideal world
-    ->Args({static_cast<int>(vision::Detector::Orb), 100, 1, 1})
+    ->Args({static_cast<int>(vision::Detector::Sift), 30, 1, 1, 0})
+    ->Args({static_cast<int>(vision::Detector::Sift), 30, 0, 1, 0})
+    ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 1, 0})  // one frame in three, as `pivot scenario`
+    ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 1, 0})  // the same in the ideal world
+    ->Args({static_cast<int>(vision::Detector::Orb), 100, 1, 1, 0})
     // Every frame processed at 0.1 s: four frames in flight, so the camera renders frames k + 1 … k + 3 while
     // the worker analyses frame k.
-    ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 4})
-    ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 4})
-    ->Args({static_cast<int>(vision::Detector::Orb), 100, 1, 4})
+    ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 4, 0})
+    ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 4, 1})
+    ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 4, 0})
+    ->Args({static_cast<int>(vision::Detector::Orb), 100, 1, 4, 0})
     ->Unit(benchmark::kMillisecond)
     ->Iterations(2);
 

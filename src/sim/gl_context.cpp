@@ -38,6 +38,7 @@ class EglContext final : public GlContext {
 
   void init() {
     auto getProcAddress = symbol<PFNEGLGETPROCADDRESSPROC>(library_, "eglGetProcAddress");
+    getProcAddress_ = getProcAddress;
     getDisplay_ = symbol<PFNEGLGETDISPLAYPROC>(library_, "eglGetDisplay");
     initialize_ = symbol<PFNEGLINITIALIZEPROC>(library_, "eglInitialize");
     chooseConfig_ = symbol<PFNEGLCHOOSECONFIGPROC>(library_, "eglChooseConfig");
@@ -97,6 +98,8 @@ class EglContext final : public GlContext {
   }
   void release() override { makeCurrent_(display_, EGL_NO_SURFACE, EGL_NO_SURFACE, EGL_NO_CONTEXT); }
   std::string backend() const override { return "egl"; }
+  // Mesa's EGL gives core entry points too (EGL_KHR_get_all_proc_addresses).
+  void* procAddress(const char* name) const override { return reinterpret_cast<void*>(getProcAddress_(name)); }
 
  private:
   std::string error() const { return "0x" + [](EGLint e) { char b[16]; std::snprintf(b, sizeof b, "%x", e); return std::string(b); }(getError_()); }
@@ -113,6 +116,7 @@ class EglContext final : public GlContext {
   PFNEGLDESTROYCONTEXTPROC destroyContext_ = nullptr;
   PFNEGLTERMINATEPROC terminate_ = nullptr;
   PFNEGLGETERRORPROC getError_ = nullptr;
+  PFNEGLGETPROCADDRESSPROC getProcAddress_ = nullptr;
 };
 
 class OsMesaContext final : public GlContext {
@@ -125,6 +129,7 @@ class OsMesaContext final : public GlContext {
     using MakeCurrentFn = GLboolean (*)(OSMesaContext, void*, GLenum, GLsizei, GLsizei);
     using DestroyFn = void (*)(OSMesaContext);
     auto create = symbol<CreateFn>(library_, "OSMesaCreateContextExt");
+    getProcAddress_ = symbol<GetProcAddressFn>(library_, "OSMesaGetProcAddress");
     makeCurrent_ = symbol<MakeCurrentFn>(library_, "OSMesaMakeCurrent");
     destroy_ = symbol<DestroyFn>(library_, "OSMesaDestroyContext");
     if (!create || !makeCurrent_ || !destroy_) throw SimError("OSMesa: missing entry points");
@@ -142,6 +147,9 @@ class OsMesaContext final : public GlContext {
   // OSMesa has no portable "release"; binding to another thread rebinds it.
   void release() override {}
   std::string backend() const override { return "osmesa"; }
+  void* procAddress(const char* name) const override {
+    return getProcAddress_ ? reinterpret_cast<void*>(getProcAddress_(name)) : nullptr;
+  }
 
  private:
   void* library_ = nullptr;
@@ -150,9 +158,24 @@ class OsMesaContext final : public GlContext {
   std::vector<unsigned char> buffer_;
   GLboolean (*makeCurrent_)(OSMesaContext, void*, GLenum, GLsizei, GLsizei) = nullptr;
   void (*destroy_)(OSMesaContext) = nullptr;
+  using GetProcAddressFn = OSMESAproc (*)(const char*);
+  GetProcAddressFn getProcAddress_ = nullptr;
 };
 
 }  // namespace
+
+void GlContext::setMinificationFilter(const unsigned* ids, int count, bool trilinear) const {
+  using BindTexture = void (*)(GLenum, GLuint);
+  using TexParameteri = void (*)(GLenum, GLenum, GLint);
+  auto bind = reinterpret_cast<BindTexture>(procAddress("glBindTexture"));
+  auto parameter = reinterpret_cast<TexParameteri>(procAddress("glTexParameteri"));
+  if (!bind || !parameter) throw SimError(backend() + ": no glBindTexture / glTexParameteri");
+  for (int i = 0; i < count; ++i) {
+    bind(GL_TEXTURE_2D, ids[i]);
+    parameter(GL_TEXTURE_2D, GL_TEXTURE_MIN_FILTER, trilinear ? GL_LINEAR_MIPMAP_LINEAR : GL_LINEAR_MIPMAP_NEAREST);
+  }
+  bind(GL_TEXTURE_2D, 0);
+}
 
 std::unique_ptr<GlContext> createHeadlessContext(int width, int height) {
   const char* forced = std::getenv("PIVOT_SIM_GL");

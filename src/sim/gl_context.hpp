@@ -17,6 +17,11 @@ class GlContext {
   virtual void release() = 0;
   /// "egl" or "osmesa".
   virtual std::string backend() const = 0;
+  /// A GL entry point of this context's library (core or extension), nullptr if it has none.
+  virtual void* procAddress(const char* name) const = 0;
+  /// Sets the minification filter of the 2D textures @p ids (current context): GL_LINEAR_MIPMAP_LINEAR if
+  /// @p trilinear, else GL_LINEAR_MIPMAP_NEAREST. @throws SimError if the GL entry points are missing.
+  void setMinificationFilter(const unsigned* ids, int count, bool trilinear) const;
 };
 
 /// Creates a context able to render offscreen buffers up to @p width × @p height.

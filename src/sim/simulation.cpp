@@ -780,6 +780,13 @@ struct Simulation::Impl {
     scene.flags[mjRND_REFLECTION] = 0;
     scene.flags[mjRND_SKYBOX] = 0;
     scene.flags[mjRND_FOG] = 0;
+    // The tissue's minification (ImageConditions::trilinear_texture_filter); MuJoCo makes every texture trilinear.
+    std::vector<unsigned> textures_2d;
+    for (int i = 0; i < render_context.ntexture; ++i) {
+      if (render_context.textureType[i] == mjTEXTURE_2D) textures_2d.push_back(render_context.texture[i]);
+    }
+    gl->setMinificationFilter(textures_2d.data(), static_cast<int>(textures_2d.size()),
+                              cond.image.trilinear_texture_filter);
     gl_ready = true;
   }
 

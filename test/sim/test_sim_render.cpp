@@ -8,6 +8,7 @@
 #include <pivot/vision/fov_circle.hpp>
 #include <pivot/vision/homography.hpp>
 #include <pivot/vision/preprocess.hpp>
+#include <pivot/vision/target_tracker.hpp>
 
 #include <opencv2/calib3d.hpp>
 #include <opencv2/core/eigen.hpp>
@@ -190,6 +191,39 @@ TEST(SimRender, NearbyViewsGiveAHomographyWithManyInliers) {
               result.current_features, result.matches, result.inliers, result.mpd_px);
   ASSERT_TRUE(result.ok()) << vision::toString(result.status);
   EXPECT_GE(result.inliers, 100);
+}
+
+TEST(SimRender, TheTextureFilterIsInvisibleToTheServo) {
+  // The default bilinear minification against MuJoCo's trilinear one (ImageConditions::
+  // trilinear_texture_filter; the builds before 2026-12-18): the renders differ, but the servo's homography
+  // between the two renders of one pose is the identity to within 0.05 px: a twentieth of the 1 px the servo
+  // converges to, and of the order of two frames of a still view with other sensor noise (README).
+  for (const char* world : {"ideal", "realistic"}) {
+    auto render = [&](bool trilinear) {
+      Options o = testOptions();
+      o.conditions = loadConditions(world);
+      o.conditions.image.trilinear_texture_filter = trilinear;
+      o.conditions.arm.command_guard = false;  // driveTo's one jump of the set-point
+      Simulation sim(o);
+      driveTo(sim, 0.07, 0.03, -0.02);
+      return sim.renderEndoscope();
+    };
+    const cv::Mat bilinear = render(false), trilinear = render(true);
+    const double difference = meanAbsDiff(bilinear, trilinear);
+    EXPECT_GT(difference, 0.0) << world << ": the filter must change the render";
+    Simulation sim(testOptions());
+    vision::Preprocessor preprocessor(toVisionCameraModel(sim.endoscopeCameraModel()));
+    vision::ProcessedFrame target, live;
+    ASSERT_EQ(preprocessor.process(trilinear, target), vision::PreprocessStatus::Ok) << world;
+    ASSERT_EQ(preprocessor.process(bilinear, live), vision::PreprocessStatus::Ok) << world;
+    vision::TargetTracker tracker;
+    ASSERT_TRUE(tracker.setTarget(target.image));
+    const vision::HomographyResult result = tracker.update(live.image);
+    std::printf("%s: mean |difference| %.3f grey levels, servo MPD %.4f px (%d inliers)\n", world, difference,
+                result.servo_mpd_px, result.inliers);
+    ASSERT_TRUE(result.ok()) << world << ": " << vision::toString(result.status);
+    EXPECT_LT(result.servo_mpd_px, 0.05) << world;
+  }
 }
 
 TEST(SimRender, OverviewShowsTheScene) {

@@ -90,6 +90,12 @@ struct ImageConditions {
   double texture_blur_px = 1.6;
   std::string texture_path;                       ///< if set, this image is the tissue texture
   double haze = 0.0;                              ///< smoke/haze: fraction blended towards a grey veil
+  /// How the simulator's renderer minifies the tissue texture, not an error of the camera: false = bilinear in
+  /// the nearest mipmap level (GL_LINEAR_MIPMAP_NEAREST), true = MuJoCo's own trilinear filter (the renders of
+  /// every build before 2026-12-18). The servo cannot tell them apart (≈ 0.005 px between the two renders of a
+  /// pose, SimRender.TheTextureFilterIsInvisibleToTheServo); the bilinear one costs llvmpipe about a fifth less
+  /// (docs/sim.md §rendering).
+  bool trilinear_texture_filter = false;
 };
 
 struct Conditions {
