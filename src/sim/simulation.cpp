@@ -432,7 +432,7 @@ struct Simulation::Impl {
     } else {
       texture = generateTissueTexture(size, options.texture_seed);
     }
-    // Real tissue has fewer, softer features than the procedural texture (docs/sim.md, feature density).
+    // Real tissue has fewer, softer features than the procedural texture (README §Conditions, tissue texture).
     if (cond.image.texture_blur_px > 0.0) {
       cv::GaussianBlur(texture, texture, cv::Size(), cond.image.texture_blur_px * size / 1024.0);
     }

@@ -1,7 +1,7 @@
 #pragma once
 /// @file
 /// The simulated world's conditions: the errors of real hardware and of a patient that the simulator adds
-/// to its otherwise exact world (docs/sim.md, "Conditions"). The defaults in this header are the
+/// to its otherwise exact world (README §Conditions). The defaults in this header are the
 /// `realistic` conditions; `models/conditions/ideal.yaml` switches every effect off (today's exact world),
 /// `models/conditions/harsh.yaml` makes them larger. Every field can be overridden from YAML or from a
 /// `section.field=value` string.
@@ -82,11 +82,12 @@ struct ImageConditions {
   /// The field of view clipped by the sensor as on the real tilt scope: the circle's radius × this,
   /// its centre shifted right by this fraction of the frame (1 and 0 = the circle inside the frame).
   /// The defaults clip ~8 px of the circle at the right edge. (Circles clipped on two opposite sides,
-  /// as in much clinical video, are beyond the vision layer's circle detector today: docs/sim.md.)
+  /// as in much clinical video, are beyond the vision layer's circle detector today: README §Conditions.)
   double fov_radius_scale = 1.1;
   double fov_centre_shift_x = 0.035;
   int jpeg_quality = 85;                          ///< JPEG compression quality 1..100 (0 = none)
-  /// Tissue texture blur (Gaussian σ in texels) bringing the feature density to real tissue's (docs/sim.md).
+  /// Tissue texture blur (Gaussian σ in texels) bringing the feature density to real tissue's
+  /// (README §Conditions, tissue texture).
   double texture_blur_px = 1.6;
   std::string texture_path;                       ///< if set, this image is the tissue texture
   double haze = 0.0;                              ///< smoke/haze: fraction blended towards a grey veil
@@ -94,7 +95,7 @@ struct ImageConditions {
   /// the nearest mipmap level (GL_LINEAR_MIPMAP_NEAREST), true = MuJoCo's own trilinear filter (the renders of
   /// every build before 2026-12-18). The servo cannot tell them apart (≈ 0.005 px between the two renders of a
   /// pose, SimRender.TheTextureFilterIsInvisibleToTheServo); the bilinear one costs llvmpipe about a fifth less
-  /// (docs/sim.md §rendering).
+  /// (README §Simulator, Headless GL; the benchmark in README §Monte-Carlo evaluation).
   bool trilinear_texture_filter = false;
 };
 
