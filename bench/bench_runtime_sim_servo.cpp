@@ -183,13 +183,16 @@ BENCHMARK(BM_ClosedLoopServo)
     ->Args({static_cast<int>(vision::Detector::Sift), 30, 1, 1, 0})
     ->Args({static_cast<int>(vision::Detector::Sift), 30, 0, 1, 0})
     ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 1, 0})  // one frame in three, as `pivot scenario`
+    ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 1, 1})
     ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 1, 0})  // the same in the ideal world
+    ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 1, 1})
     ->Args({static_cast<int>(vision::Detector::Orb), 100, 1, 1, 0})
     // Every frame processed at 0.1 s: four frames in flight, so the camera renders frames k + 1 … k + 3 while
     // the worker analyses frame k.
     ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 4, 0})
     ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 4, 1})
     ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 4, 0})
+    ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 4, 1})
     ->Args({static_cast<int>(vision::Detector::Orb), 100, 1, 4, 0})
     ->Unit(benchmark::kMillisecond)
     ->Iterations(2);
