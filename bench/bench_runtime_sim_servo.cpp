@@ -80,7 +80,7 @@ BENCHMARK(BM_RuntimeControlTick)->Arg(7)->Arg(6)->Unit(benchmark::kMicrosecond);
 struct Loop {
   /// @param realistic the default realistic conditions (true) or the ideal world
   Loop(vision::Detector detector, double latency_s, bool realistic = true, int pipeline_depth = 1,
-       bool trilinear = false) {
+       bool trilinear = true) {
     servo::SessionParams params;
     params.homography.detector = detector;
     runtime::RuntimeOptions options;
@@ -168,32 +168,32 @@ void BM_ClosedLoopServo(benchmark::State& state) {
   state.counters["frames_processed"] = static_cast<double>(frames) / static_cast<double>(state.iterations());
   state.SetLabel(std::string(vision::toString(detector)) + ", image latency " + std::to_string(state.range(1)) + " ms, " +
                  (realistic ? "realistic" : "ideal") + ", " + std::to_string(depth) + " in flight" +
-                 (trilinear ? ", trilinear textures" : ""));
+                 (trilinear ? "" : ", bilinear textures"));
 }
 // Third argument: 1 = the realistic world (highlights, blur, AE, JPEG, the FRI arm, breathing), 0 = ideal; the
 // ratio of the two real-time factors at one frame in flight (SIFT, 100 ms) is the cost of realism.
 // Fourth: RuntimeOptions::vision_pipeline_depth (frames in flight; 1 = a frame arriving meanwhile is dropped).
-// Fifth: 1 = the trilinear texture filter of the builds before 2026-12-18
-// (sim::ImageConditions::trilinear_texture_filter), 0 = today's bilinear one: the same loop, for a ratio.
+// Fifth: 1 = MuJoCo's trilinear texture filter (the default, sim::ImageConditions::trilinear_texture_filter),
+// 0 = bilinear in the nearest mipmap level (the option that makes llvmpipe's raster faster): the same loop.
 BENCHMARK(BM_ClosedLoopServo)
-    ->Args({static_cast<int>(vision::Detector::Sift), 0, 1, 1, 0})
-    ->Args({static_cast<int>(vision::Detector::Orb), 0, 1, 1, 0})
+    ->Args({static_cast<int>(vision::Detector::Sift), 0, 1, 1, 1})
+    ->Args({static_cast<int>(vision::Detector::Orb), 0, 1, 1, 1})
     // Every frame processed: a result due within one camera period, so the worker analyses frame k while
     // the world simulates frame k + 1 — but frame k + 2 is asked for only after frame k's result is applied.
-    ->Args({static_cast<int>(vision::Detector::Sift), 30, 1, 1, 0})
-    ->Args({static_cast<int>(vision::Detector::Sift), 30, 0, 1, 0})
-    ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 1, 0})  // one frame in three, as `pivot scenario`
-    ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 1, 1})
-    ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 1, 0})  // the same in the ideal world
-    ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 1, 1})
-    ->Args({static_cast<int>(vision::Detector::Orb), 100, 1, 1, 0})
+    ->Args({static_cast<int>(vision::Detector::Sift), 30, 1, 1, 1})
+    ->Args({static_cast<int>(vision::Detector::Sift), 30, 0, 1, 1})
+    ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 1, 1})  // one frame in three, as `pivot scenario`
+    ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 1, 0})
+    ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 1, 1})  // the same in the ideal world
+    ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 1, 0})
+    ->Args({static_cast<int>(vision::Detector::Orb), 100, 1, 1, 1})
     // Every frame processed at 0.1 s: four frames in flight, so the camera renders frames k + 1 … k + 3 while
     // the worker analyses frame k.
-    ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 4, 0})
     ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 4, 1})
-    ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 4, 0})
+    ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 4, 0})
     ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 4, 1})
-    ->Args({static_cast<int>(vision::Detector::Orb), 100, 1, 4, 0})
+    ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 4, 0})
+    ->Args({static_cast<int>(vision::Detector::Orb), 100, 1, 4, 1})
     ->Unit(benchmark::kMillisecond)
     ->Iterations(2);
 

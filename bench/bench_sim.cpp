@@ -61,15 +61,15 @@ BENCHMARK(BM_EndoscopeRenderPlusOptics)
 /// Where a frame's time goes (Simulation::frameTruth's stage times, wall ms per frame), at the raw render's
 /// scale range(0) / 100 (Options::render_scale: the ideal render's focal length relative to the raw frame's;
 /// lower renders fewer pixels and softens the image) in the realistic world (range(1) = 1) or the ideal one;
-/// range(2) = 1: MuJoCo's trilinear texture filter (ImageConditions::trilinear_texture_filter, the builds
-/// before 2026-12-18), 0: today's bilinear one.
+/// range(2) = 1: MuJoCo's trilinear texture filter (ImageConditions::trilinear_texture_filter, the default),
+/// 0: bilinear in the nearest mipmap level.
 void BM_EndoscopeFrameStages(benchmark::State& state) {
   pivot::sim::Options o;
   o.render_scale = 0.01 * static_cast<double>(state.range(0));
   const bool realistic = state.range(1) != 0;
   if (!realistic) o.conditions = pivot::sim::loadConditions("ideal");
   o.conditions.image.trilinear_texture_filter = state.range(2) != 0;
-  state.SetLabel(std::string(realistic ? "realistic" : "ideal") + (state.range(2) != 0 ? ", trilinear" : ""));
+  state.SetLabel(std::string(realistic ? "realistic" : "ideal") + (state.range(2) != 0 ? "" : ", bilinear"));
   pivot::sim::Simulation sim(o);
   typicalView(sim);
   double render = 0, highlights = 0, optics = 0, finish = 0;
@@ -91,13 +91,13 @@ void BM_EndoscopeFrameStages(benchmark::State& state) {
   state.counters["process_cpu_ms"] = 1e3 * (processCpuSeconds() - cpu0) / n;
 }
 BENCHMARK(BM_EndoscopeFrameStages)
-    ->Args({100, 1, 0})
     ->Args({100, 1, 1})
-    ->Args({75, 1, 0})
-    ->Args({60, 1, 0})
-    ->Args({20, 1, 0})
-    ->Args({100, 0, 0})
+    ->Args({100, 1, 0})
+    ->Args({75, 1, 1})
+    ->Args({60, 1, 1})
+    ->Args({20, 1, 1})
     ->Args({100, 0, 1})
+    ->Args({100, 0, 0})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 

@@ -194,8 +194,8 @@ TEST(SimRender, NearbyViewsGiveAHomographyWithManyInliers) {
 }
 
 TEST(SimRender, TheTextureFilterIsInvisibleToTheServo) {
-  // The default bilinear minification against MuJoCo's trilinear one (ImageConditions::
-  // trilinear_texture_filter; the builds before 2026-12-18): the renders differ, but the servo's homography
+  // Bilinear minification in the nearest mipmap level against MuJoCo's trilinear one (ImageConditions::
+  // trilinear_texture_filter, the default): the renders differ, but the servo's homography
   // between the two renders of one pose is the identity to within 0.05 px: a twentieth of the 1 px the servo
   // converges to, and of the order of two frames of a still view with other sensor noise (README).
   for (const char* world : {"ideal", "realistic"}) {

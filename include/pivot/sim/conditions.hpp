@@ -91,12 +91,12 @@ struct ImageConditions {
   double texture_blur_px = 1.6;
   std::string texture_path;                       ///< if set, this image is the tissue texture
   double haze = 0.0;                              ///< smoke/haze: fraction blended towards a grey veil
-  /// How the simulator's renderer minifies the tissue texture, not an error of the camera: false = bilinear in
-  /// the nearest mipmap level (GL_LINEAR_MIPMAP_NEAREST), true = MuJoCo's own trilinear filter (the renders of
-  /// every build before 2026-12-18). The servo cannot tell them apart (≈ 0.005 px between the two renders of a
-  /// pose, SimRender.TheTextureFilterIsInvisibleToTheServo); the bilinear one costs llvmpipe about a fifth less
-  /// (README §Simulator, Headless GL; the benchmark in README §Monte-Carlo evaluation).
-  bool trilinear_texture_filter = false;
+  /// How the simulator's renderer minifies the tissue texture, not an error of the camera: true = MuJoCo's own
+  /// trilinear filter (GL_LINEAR_MIPMAP_LINEAR), false = bilinear in the nearest mipmap level
+  /// (GL_LINEAR_MIPMAP_NEAREST), which llvmpipe rasterises about a fifth faster. The servo's MPD between the two
+  /// renders of a pose is ≈ 0.004 px (SimRender.TheTextureFilterIsInvisibleToTheServo), yet not the default: with
+  /// it the ideal world's reposition-cw, seed 1, loses the view after the repositioning (README §Conditions).
+  bool trilinear_texture_filter = true;
 };
 
 struct Conditions {
