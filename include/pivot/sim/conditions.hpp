@@ -95,7 +95,8 @@ struct ImageConditions {
   /// trilinear filter (GL_LINEAR_MIPMAP_LINEAR), false = bilinear in the nearest mipmap level
   /// (GL_LINEAR_MIPMAP_NEAREST), which llvmpipe rasterises about a fifth faster. The servo's MPD between the two
   /// renders of a pose is ≈ 0.004 px (SimRender.TheTextureFilterIsInvisibleToTheServo), yet not the default: with
-  /// it the ideal world's reposition-cw, seed 1, loses the view after the repositioning (README §Conditions).
+  /// it the ideal world's reposition-cw, seed 1, loses the view after the repositioning, under every feature
+  /// setting tried (README §Conditions; aliasing of the unblurred texture, a guess).
   bool trilinear_texture_filter = true;
 };
 
