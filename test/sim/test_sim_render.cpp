@@ -199,20 +199,21 @@ TEST(SimRender, TheTextureFilterIsInvisibleToTheServo) {
   // between the two renders of one pose is the identity to within 0.05 px: a twentieth of the 1 px the servo
   // converges to, and of the order of two frames of a still view with other sensor noise (README).
   for (const char* world : {"ideal", "realistic"}) {
+    EndoscopeCameraModel camera;
     auto render = [&](bool trilinear) {
       Options o = testOptions();
       o.conditions = loadConditions(world);
       o.conditions.image.trilinear_texture_filter = trilinear;
       o.conditions.arm.command_guard = false;  // driveTo's one jump of the set-point
       Simulation sim(o);
+      camera = sim.endoscopeCameraModel();
       driveTo(sim, 0.07, 0.03, -0.02);
       return sim.renderEndoscope();
     };
     const cv::Mat bilinear = render(false), trilinear = render(true);
     const double difference = meanAbsDiff(bilinear, trilinear);
     EXPECT_GT(difference, 0.0) << world << ": the filter must change the render";
-    Simulation sim(testOptions());
-    vision::Preprocessor preprocessor(toVisionCameraModel(sim.endoscopeCameraModel()));
+    vision::Preprocessor preprocessor(toVisionCameraModel(camera));
     vision::ProcessedFrame target, live;
     ASSERT_EQ(preprocessor.process(trilinear, target), vision::PreprocessStatus::Ok) << world;
     ASSERT_EQ(preprocessor.process(bilinear, live), vision::PreprocessStatus::Ok) << world;
