@@ -3,6 +3,7 @@
 // Goal (issue 5): render + optics ≤ 10 ms per frame. Camera 30 Hz, control 200 Hz, physics 1 kHz.
 // Issue 12: the realistic conditions (highlights, motion blur, AE, JPEG, the FRI arm with its sensors and
 // the wall's external torque) against the ideal world in the same run: second argument 1 vs 0.
+#include <cstdlib>
 #include <pivot/sim/simulation.hpp>
 
 #include <benchmark/benchmark.h>
@@ -62,14 +63,18 @@ BENCHMARK(BM_EndoscopeRenderPlusOptics)
 /// scale range(0) / 100 (Options::render_scale: the ideal render's focal length relative to the raw frame's;
 /// lower renders fewer pixels and softens the image) in the realistic world (range(1) = 1) or the ideal one;
 /// range(2) = 1: MuJoCo's trilinear texture filter (ImageConditions::trilinear_texture_filter, the default),
-/// 0: bilinear in the nearest mipmap level.
+/// 0: bilinear in the nearest mipmap level; range(3) = 1: the render shades only what the frame reads
+/// (Options::cull_outside_field_stop, the default), 0: all of it.
 void BM_EndoscopeFrameStages(benchmark::State& state) {
   pivot::sim::Options o;
   o.render_scale = 0.01 * static_cast<double>(state.range(0));
   const bool realistic = state.range(1) != 0;
   if (!realistic) o.conditions = pivot::sim::loadConditions("ideal");
   o.conditions.image.trilinear_texture_filter = state.range(2) != 0;
-  state.SetLabel(std::string(realistic ? "realistic" : "ideal") + (state.range(2) != 0 ? "" : ", bilinear"));
+  o.cull_outside_field_stop = state.range(3) != 0;
+  if (const char* e = std::getenv("PIVOT_BENCH_SET")) pivot::sim::applyConditionOverride(o.conditions, e);
+  state.SetLabel(std::string(realistic ? "realistic" : "ideal") + (state.range(2) != 0 ? "" : ", bilinear") +
+                 (state.range(3) != 0 ? "" : ", whole render shaded"));
   pivot::sim::Simulation sim(o);
   typicalView(sim);
   double render = 0, highlights = 0, optics = 0, finish = 0;
@@ -91,13 +96,15 @@ void BM_EndoscopeFrameStages(benchmark::State& state) {
   state.counters["process_cpu_ms"] = 1e3 * (processCpuSeconds() - cpu0) / n;
 }
 BENCHMARK(BM_EndoscopeFrameStages)
-    ->Args({100, 1, 1})
-    ->Args({100, 1, 0})
-    ->Args({75, 1, 1})
-    ->Args({60, 1, 1})
-    ->Args({20, 1, 1})
-    ->Args({100, 0, 1})
-    ->Args({100, 0, 0})
+    ->Args({100, 1, 1, 1})
+    ->Args({100, 1, 1, 0})
+    ->Args({100, 1, 0, 1})
+    ->Args({75, 1, 1, 1})
+    ->Args({60, 1, 1, 1})
+    ->Args({20, 1, 1, 1})
+    ->Args({100, 0, 1, 1})
+    ->Args({100, 0, 1, 0})
+    ->Args({100, 0, 0, 1})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 

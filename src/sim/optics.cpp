@@ -87,6 +87,16 @@ Optics::Optics(const OpticsConfig& config) : config_(config) {
     }
   cv::convertMaps(map_x, map_y, map1_, map2_, CV_16SC2);
 
+  // The footprint: the render pixels the remap reads (its four bilinear taps) for raw pixels with a gain.
+  footprint_ = cv::Mat::zeros(render_size_, CV_8U);
+  for (std::size_t i = 0; i < rays.size(); ++i) {
+    if (gain_[i] == 0) continue;
+    const int col = static_cast<int>(std::floor(render_focal_ * rays[i].x + 0.5 * side - 0.5));
+    const int row = static_cast<int>(std::floor(render_focal_ * rays[i].y + 0.5 * side - 0.5));
+    for (int r = std::max(0, row); r <= std::min(side - 1, row + 1); ++r)
+      for (int c = std::max(0, col); c <= std::min(side - 1, col + 1); ++c) footprint_.at<std::uint8_t>(r, c) = 1;
+  }
+
   // Noise pool: one frame plus a margin; each frame reads it from a seeded offset.
   const std::size_t frame_values = rays.size() * 3;
   noise_period_ = 1u << 16;
@@ -235,6 +245,54 @@ void Optics::applyWithEffects(const cv::Mat& warped, const cv::Mat& highlight, s
       dst[i] = static_cast<std::uint8_t>(static_cast<int>(value + 0.5f));
     }
   }
+}
+
+std::vector<cv::Point2d> Optics::renderFootprint(double margin_px, int vertices) const {
+  if (vertices < 8) throw SimError("renderFootprint: at least 8 vertices");
+  // The grown region: every pixel within margin_px of the footprint.
+  cv::Mat outside = footprint_ == 0, distance;
+  cv::distanceTransform(outside, distance, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+  double sx = 0.0, sy = 0.0, n = 0.0;
+  for (int r = 0; r < footprint_.rows; ++r)
+    for (int c = 0; c < footprint_.cols; ++c)
+      if (footprint_.at<std::uint8_t>(r, c)) sx += c, sy += r, n += 1.0;
+  const cv::Point2d centre(sx / n, sy / n);
+  // Per angular bin about the centre, the farthest point of a grown pixel (a pixel: the disc of radius
+  // √2/2 about its centre, so a pixel counts in every bin that disc reaches).
+  const int bins = 8 * vertices;
+  const double bin_angle = 2.0 * std::numbers::pi / bins;
+  std::vector<double> reach(static_cast<std::size_t>(bins), 0.0);
+  const double half_diagonal = 0.5 * std::numbers::sqrt2;
+  for (int r = 0; r < distance.rows; ++r)
+    for (int c = 0; c < distance.cols; ++c) {
+      if (distance.at<float>(r, c) > margin_px) continue;
+      const double dx = c - centre.x, dy = r - centre.y, rho = std::hypot(dx, dy);
+      const double a = std::atan2(dy, dx);
+      const double spread = rho > half_diagonal ? std::asin(half_diagonal / rho) : std::numbers::pi;
+      const int b0 = static_cast<int>(std::floor((a - spread) / bin_angle));
+      const int b1 = static_cast<int>(std::floor((a + spread) / bin_angle));
+      for (int b = b0; b <= b1; ++b) {
+        double& slot = reach[static_cast<std::size_t>(((b % bins) + bins) % bins)];
+        slot = std::max(slot, rho + half_diagonal);
+      }
+    }
+  // Vertex k sits at angle 2πk/K. Its radius is the largest reach over the bins of both its edges, divided
+  // by cos(π/K): an edge between two vertices at radius ρ stays beyond ρ cos(π/K), so it encloses them.
+  std::vector<cv::Point2d> polygon;
+  polygon.reserve(static_cast<std::size_t>(vertices));
+  const double chord = 1.0 / std::cos(std::numbers::pi / vertices);
+  const int per_vertex = bins / vertices;
+  for (int k = 0; k < vertices; ++k) {
+    double rho = 0.0;
+    for (int b = (k - 1) * per_vertex - 1; b <= (k + 1) * per_vertex; ++b)
+      rho = std::max(rho, reach[static_cast<std::size_t>(((b % bins) + bins) % bins)]);
+    rho *= chord;
+    const double a = 2.0 * std::numbers::pi * k / vertices;
+    const double col = centre.x + rho * std::cos(a), row = centre.y + rho * std::sin(a);
+    polygon.push_back({(col + 0.5 - 0.5 * render_size_.width) / render_focal_,
+                       (row + 0.5 - 0.5 * render_size_.height) / render_focal_});
+  }
+  return polygon;
 }
 
 cv::Mat Optics::toBgrTopDown(const cv::Mat& rgb_bottom_up) {

@@ -50,6 +50,11 @@ class Optics {
   double meanInsideFov(const cv::Mat& bgr) const;
   /// The ideal render as a top-down BGR image.
   static cv::Mat toBgrTopDown(const cv::Mat& rgb_bottom_up);
+  /// The part of the render a frame reads (the pixels the remap samples for the raw pixels inside the
+  /// field stop), grown by @p margin_px render pixels: a star-shaped polygon of @p vertices points about
+  /// the field of view's centre, as normalised ray coordinates (x right, y down, z = 1). Every render pixel
+  /// the grown region contains lies inside the polygon. The renderer need not shade what lies outside it.
+  std::vector<cv::Point2d> renderFootprint(double margin_px, int vertices = 128) const;
 
  private:
   void applyWithEffects(const cv::Mat& warped, const cv::Mat& highlight, std::uint64_t frame_index, cv::Mat& out,
@@ -61,6 +66,8 @@ class Optics {
   cv::Mat map1_, map2_;          // fixed-point remap tables
   std::vector<std::uint16_t> gain_;  // 8.8 fixed point per pixel
   std::vector<std::int16_t> noise_;  // pool
+  // The footprint (renderFootprint): the render pixels (top-down) the remap reads for raw pixels with a gain.
+  cv::Mat footprint_;
   std::size_t noise_period_ = 0;
 };
 

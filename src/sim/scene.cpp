@@ -157,6 +157,10 @@ void emitLink(std::ostringstream& out, const urdf::Link& link, const SceneSpec& 
         << " cutoff=\"85\" exponent=\"2\" attenuation=\"0.05 0 60\" ambient=\"" << num(0.02 * k) << " " << num(0.015 * k)
         << " " << num(0.015 * k) << "\" diffuse=\"" << num(1.5 * k) << " " << num(1.45 * k) << " " << num(1.4 * k)
         << "\" specular=\"" << num(0.25 * k) << " " << num(0.25 * k) << " " << num(0.25 * k) << "\"/>\n";
+    if (!spec.field_stop_mask_hole.empty()) {
+      out << pad << "  <geom name=\"field_stop_mask\" type=\"mesh\" mesh=\"field_stop_mask\" rgba=\"0 0 0 1\" group=\""
+          << kGroupFieldStopMask << "\" contype=\"0\" conaffinity=\"0\"/>\n";
+    }
   }
   for (const auto& child : link.child_links) {
     if (!child) continue;
@@ -361,6 +365,28 @@ std::string buildMjcf(const SceneSpec& spec, SceneLayout& layout) {
   out << "    <material name=\"colon\" texture=\"tissue\" rgba=\"1 0.86 0.84 1\" specular=\"0.3\" shininess=\"0.5\"/>\n";
   out << "    <material name=\"wall\" texture=\"tissue\" rgba=\"0.95 0.82 0.80 1\" specular=\"0.1\" shininess=\"0.2\"/>\n";
   out << "    <material name=\"room_floor\" texture=\"floor\" texrepeat=\"8 8\" specular=\"0.1\"/>\n";
+
+  if (!spec.field_stop_mask_hole.empty()) {
+    // A ring in the optical frame (the link's frame, z forward): inner vertices on the hole's rays, outer
+    // ones on the same rays at slope field_stop_mask_outer; faces front-facing seen from the camera.
+    Mesh ring;
+    const double z = kFieldStopMaskDepth;
+    const int k = static_cast<int>(spec.field_stop_mask_hole.size());
+    for (const Eigen::Vector2d& ray : spec.field_stop_mask_hole) {
+      const Eigen::Vector2d outer = ray * (spec.field_stop_mask_outer / ray.norm());
+      ring.vertices.emplace_back(ray.x() * z, ray.y() * z, z);
+      ring.vertices.emplace_back(outer.x() * z, outer.y() * z, z);
+      ring.uv.emplace_back(0, 0);
+      ring.uv.emplace_back(0, 0);
+    }
+    for (int i = 0; i < k; ++i) {
+      const int a = 2 * i, b = 2 * ((i + 1) % k);
+      ring.faces.push_back({a, b, b + 1});
+      ring.faces.push_back({a, b + 1, a + 1});
+    }
+    thicken(ring, {0, 0, 0.0005});  // a positive volume for MuJoCo's mesh compiler; the far copy faces away
+    emitMesh(out, "field_stop_mask", ring);
+  }
 
   // Organ floor, the colon tube, the side walls and the body wall's inner face.
   Mesh floor = gridMesh(120, 96,

@@ -24,6 +24,11 @@ struct SceneSpec {
   int texture_size = 1024;
   double light_intensity = 1.0;
   int overview_width = 640, overview_height = 480;
+  /// The field-stop mask (Options::cull_outside_field_stop): the inner edge of a black ring in the optical
+  /// frame at depth kFieldStopMaskDepth, as normalised rays (x right, y down); the ring reaches out to the
+  /// slope field_stop_mask_outer. Empty: no mask.
+  std::vector<Eigen::Vector2d> field_stop_mask_hole;
+  double field_stop_mask_outer = 2.0;
   /// The true arm's kinematic errors: called once per emitted joint of the arm, root to tip, with the
   /// joint's name and its URDF origin; returns the error, in the parent frame (error ∘ origin).
   /// @p hand_eye is true for the scope's mount on the flange. Empty: the URDF exactly.
@@ -43,6 +48,9 @@ inline constexpr int kGroupCommon = 0;
 inline constexpr int kGroupRobot = 1;
 inline constexpr int kGroupEndoscopeOnly = 2;   // inner face of the body wall (opaque)
 inline constexpr int kGroupOverviewOnly = 3;    // phantom shell, translucent body wall
+inline constexpr int kGroupFieldStopMask = 4;   // the endoscope render's mask (drawn first when culling)
+/// Depth of the field-stop mask in front of the camera (m): beyond the near plane (2 mm), nearer than tissue.
+inline constexpr double kFieldStopMaskDepth = 0.005;
 
 /// @throws SimError or robot::ModelError
 std::string buildMjcf(const SceneSpec& spec, SceneLayout& layout);

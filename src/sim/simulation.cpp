@@ -86,6 +86,15 @@ InstrumentPose lerp(const InstrumentPose& a, const InstrumentPose& b, double t) 
 // π about x: MuJoCo camera axes (y up, looking along −z) ↔ the OpenCV optical frame.
 const Eigen::Matrix3d kMujocoToOptical = Eigen::Vector3d(1, -1, -1).asDiagonal();
 
+// The highlights (Impl::highlights) work at a quarter of the render's resolution and smooth the depth there.
+constexpr int kHighlightReduce = 4;
+constexpr double kHighlightDepthSigma = 1.5;  // small pixels
+/// How far (render pixels) a render pixel's depth or colour reaches into the highlights of others: the
+/// linear upsampling reads ±1 small pixel, the normals' differences ±1, the Gaussian's kernel (OpenCV's
+/// size for float images, 2·round(4σ) + 1) ±round(4σ), and each small pixel averages a 4 × 4 block.
+constexpr double kHighlightReachPx =
+    kHighlightReduce * (1 + 1 + static_cast<int>(4 * kHighlightDepthSigma + 0.5) + 1) + kHighlightReduce;
+
 }  // namespace
 
 struct Simulation::Impl {
@@ -124,6 +133,7 @@ struct Simulation::Impl {
   int endoscope_camera = -1, overview_camera = -1;
   std::vector<int> room_lights;
   int scope_light = -1;
+  int field_stop_mask_geom = -1;  // -1: no mask (Options::cull_outside_field_stop false)
   int shaft_body = -1, optical_body = -1;
 
   // GL, created on the first render.
@@ -339,6 +349,14 @@ struct Simulation::Impl {
     spec.light_intensity = options.light_intensity;
     spec.overview_width = options.overview_width_px;
     spec.overview_height = options.overview_height_px;
+    if (options.cull_outside_field_stop) {
+      // The render's pixels no frame reads: outside the optics' footprint grown by what the highlights reach
+      // (when there are highlights), and by one pixel more.
+      const double margin_px = (cond.image.specular > 0.0 ? kHighlightReachPx : 0.0) + 1.0;
+      for (const cv::Point2d& ray : optics.renderFootprint(margin_px)) spec.field_stop_mask_hole.emplace_back(ray.x, ray.y);
+      // Beyond the render's corners: its half side over the focal length, times √2, with room.
+      spec.field_stop_mask_outer = 1.5 * std::numbers::sqrt2 * 0.5 * optics.renderSize().width / optics.renderFocalPx();
+    }
     const ArmConditions& arm = cond.arm;
     if (arm.link_length_sigma_m > 0 || arm.hand_eye_translation_sigma_m > 0 || arm.hand_eye_rotation_sigma_rad > 0) {
       spec.origin_error = [this, &draw](const std::string&, const Eigen::Vector3d& origin, bool hand_eye) {
@@ -414,6 +432,10 @@ struct Simulation::Impl {
     endoscope_camera = mj_name2id(m, mjOBJ_CAMERA, "endoscope");
     overview_camera = mj_name2id(m, mjOBJ_CAMERA, "overview");
     scope_light = mj_name2id(m, mjOBJ_LIGHT, "scope_light");
+    field_stop_mask_geom = mj_name2id(m, mjOBJ_GEOM, "field_stop_mask");
+    if (field_stop_mask_geom >= 0 && m->vis.map.znear * m->stat.extent >= detail::kFieldStopMaskDepth) {
+      throw SimError("the field-stop mask lies in front of the near clipping plane");
+    }
     room_lights = {mj_name2id(m, mjOBJ_LIGHT, "room_key"), mj_name2id(m, mjOBJ_LIGHT, "room_fill")};
     shaft_body = mj_name2id(m, mjOBJ_BODY, scope.link_i.c_str());
     optical_body = mj_name2id(m, mjOBJ_BODY, scope.link_optical.c_str());
@@ -814,11 +836,13 @@ struct Simulation::Impl {
     vis_options.geomgroup[detail::kGroupCommon] = 1;
     vis_options.geomgroup[detail::kGroupRobot] = 1;
     vis_options.geomgroup[endoscope ? detail::kGroupEndoscopeOnly : detail::kGroupOverviewOnly] = 1;
+    vis_options.geomgroup[detail::kGroupFieldStopMask] = endoscope ? 1 : 0;
     mjvCamera camera;
     mjv_defaultCamera(&camera);
     camera.type = mjCAMERA_FIXED;
     camera.fixedcamid = endoscope ? endoscope_camera : overview_camera;
     mjv_updateScene(m, data, &vis_options, nullptr, &camera, mjCAT_ALL, &scene);
+    if (endoscope && field_stop_mask_geom >= 0) maskFirst();
     const cv::Size size = endoscope ? optics.renderSize() : cv::Size(options.overview_width_px, options.overview_height_px);
     const mjrRect viewport{0, 0, size.width, size.height};
     mjr_render(viewport, &scene, &render_context);
@@ -826,6 +850,17 @@ struct Simulation::Impl {
     if (depth_bottom_up) depth_bottom_up->create(size, CV_32F);
     mjr_readPixels(rgb.data, depth_bottom_up ? depth_bottom_up->ptr<float>() : nullptr, viewport, &render_context);
     return rgb;
+  }
+
+  /// The field-stop mask (Options::cull_outside_field_stop) first: mjr_render draws the opaque geoms in the
+  /// scene's order, so the depth test then rejects every fragment behind the mask, and the renderer shades
+  /// only the pixels a frame reads. The frame is the same bit for bit (SimRender.TheFieldStopMaskDoesNotChangeTheFrame).
+  void maskFirst() {
+    for (int i = 0; i < scene.ngeom; ++i) {
+      if (scene.geoms[i].objtype != mjOBJ_GEOM || scene.geoms[i].objid != field_stop_mask_geom) continue;
+      std::rotate(scene.geoms, scene.geoms + i, scene.geoms + i + 1);
+      return;
+    }
   }
 
   /// The true optical frame (OpenCV axes) of @p s, and the distance along its axis to the first surface.
@@ -928,7 +963,7 @@ struct Simulation::Impl {
     const double extent = m->stat.extent;
     const float zn = static_cast<float>(m->vis.map.znear * extent), zf = static_cast<float>(m->vis.map.zfar * extent);
     // At a quarter of the render's resolution: normals of the smooth surface, not of the mesh facets.
-    constexpr int kReduce = 4;
+    constexpr int kReduce = kHighlightReduce;
     cv::Mat small;
     cv::resize(depth_buffer, small, depth_buffer.size() / kReduce, 0, 0, cv::INTER_AREA);
     cv::Mat z(small.size(), CV_32F);
@@ -937,7 +972,7 @@ struct Simulation::Impl {
       float* z_row = z.ptr<float>(r);
       for (int c = 0; c < z.cols; ++c) z_row[c] = zn * zf / (zf - d_row[c] * (zf - zn));
     }
-    cv::GaussianBlur(z, z, cv::Size(), 1.5);
+    cv::GaussianBlur(z, z, cv::Size(), kHighlightDepthSigma);
     // Wet mucosa is not smooth: its relief follows the tissue's pattern. The rendered shading's gradient
     // tilts the normals (by up to ~kRelief rad per full-scale step), giving the many small highlights
     // of real tissue, attached to it.

@@ -227,6 +227,47 @@ TEST(SimRender, TheTextureFilterIsInvisibleToTheServo) {
   }
 }
 
+// Options::cull_outside_field_stop (default on) masks the render's pixels no frame reads, so the renderer
+// shades fewer: the raw frame must be the same, bit for bit, in the exact world and in the realistic one
+// (whose field stop is larger, shifted and clipped by the frame, and whose highlights read the render's depth
+// around each pixel), near the tissue and far from it, with either scope. And the mask must be there: the
+// ideal render is black where it lies.
+TEST(SimRender, TheFieldStopMaskDoesNotChangeTheFrame) {
+  struct Pose {
+    double insertion, pan, tilt;
+  };
+  for (const char* world : {"ideal", "realistic"})
+    for (const char* scope : {"tilt", "straight"})
+      for (const Pose pose : {Pose{0.07, 0.03, -0.02}, Pose{0.11, -0.05, 0.04}}) {
+        auto render = [&](bool cull, cv::Mat* ideal) {
+          Options o = testOptions();
+          o.scope = scope;
+          o.conditions = loadConditions(world);
+          o.conditions.arm.command_guard = false;  // driveTo's one jump of the set-point
+          o.cull_outside_field_stop = cull;
+          Simulation sim(o);
+          driveTo(sim, pose.insertion, pose.pan, pose.tilt);
+          *ideal = sim.renderEndoscopeIdeal();
+          return sim.renderEndoscope();
+        };
+        cv::Mat ideal_culled, ideal_full;
+        const cv::Mat culled = render(true, &ideal_culled), full = render(false, &ideal_full);
+        const std::string what = std::string(world) + ", " + scope + " scope, insertion " + std::to_string(pose.insertion);
+        ASSERT_EQ(culled.size(), full.size()) << what;
+        EXPECT_EQ(cv::norm(culled, full, cv::NORM_INF), 0.0) << what << ": the mask changed the frame";
+        // The mask covers the render's corners (and not all of it).
+        cv::Mat grey_culled, grey_full;
+        cv::cvtColor(ideal_culled, grey_culled, cv::COLOR_BGR2GRAY);
+        cv::cvtColor(ideal_full, grey_full, cv::COLOR_BGR2GRAY);
+        const double black_culled = cv::countNonZero(grey_culled == 0) / static_cast<double>(grey_culled.total());
+        const double black_full = cv::countNonZero(grey_full == 0) / static_cast<double>(grey_full.total());
+        std::printf("%s: black in the ideal render %.1f %% with the mask, %.1f %% without\n", what.c_str(),
+                    100 * black_culled, 100 * black_full);
+        EXPECT_GT(black_culled, black_full + 0.1) << what;
+        EXPECT_LT(black_culled, 0.6) << what;
+      }
+}
+
 TEST(SimRender, OverviewShowsTheScene) {
   Simulation sim(testOptions());
   const cv::Mat overview = sim.overviewImage();

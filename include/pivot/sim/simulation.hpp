@@ -82,6 +82,9 @@ struct Options {
   double fov_centre_x = 0.52, fov_centre_y = 0.50, fov_radius = 0.42;
   /// Ideal-render focal length relative to the raw frame's (1 = no loss at the centre; lower = faster).
   double render_scale = 1.0;
+  /// Shade only the part of the ideal render the raw frame reads (the field stop's footprint): faster, and
+  /// the frame is the same bit for bit. false renders the whole square (a check, and the overview is never culled).
+  bool cull_outside_field_stop = true;
   double vignetting = 0.55;          ///< relative brightness loss at the FOV edge (0 = none)
   double noise_sigma = 2.0;          ///< sensor noise, grey levels (σ of a Gaussian), 0 = none
   std::uint64_t noise_seed = 1;      ///< seeds the sensor noise only
