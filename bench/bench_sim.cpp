@@ -64,7 +64,8 @@ BENCHMARK(BM_EndoscopeRenderPlusOptics)
 /// lower renders fewer pixels and softens the image) in the realistic world (range(1) = 1) or the ideal one;
 /// range(2) = 1: MuJoCo's trilinear texture filter (ImageConditions::trilinear_texture_filter, the default),
 /// 0: bilinear in the nearest mipmap level; range(3) = 1: the render shades only what the frame reads
-/// (Options::cull_outside_field_stop, the default), 0: all of it.
+/// (Options::cull_outside_field_stop, the default), 0: all of it. PIVOT_BENCH_SET=section.field=value changes
+/// one condition (e.g. image.specular=0), as `--set` does for `pivot scenario`.
 void BM_EndoscopeFrameStages(benchmark::State& state) {
   pivot::sim::Options o;
   o.render_scale = 0.01 * static_cast<double>(state.range(0));
