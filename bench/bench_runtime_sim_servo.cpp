@@ -80,7 +80,7 @@ BENCHMARK(BM_RuntimeControlTick)->Arg(7)->Arg(6)->Unit(benchmark::kMicrosecond);
 struct Loop {
   /// @param realistic the default realistic conditions (true) or the ideal world
   Loop(vision::Detector detector, double latency_s, bool realistic = true, int pipeline_depth = 1,
-       bool trilinear = true, bool cull = true) {
+       const char* texture_filter = "auto", bool cull = true) {
     servo::SessionParams params;
     params.homography.detector = detector;
     runtime::RuntimeOptions options;
@@ -88,7 +88,7 @@ struct Loop {
     options.vision_pipeline_depth = pipeline_depth;
     sim::BackendOptions sim_options;
     if (!realistic) sim_options.sim.conditions = sim::loadConditions("ideal");
-    sim_options.sim.conditions.image.trilinear_texture_filter = trilinear;
+    sim_options.sim.conditions.image.texture_filter = texture_filter;
     sim_options.sim.cull_outside_field_stop = cull;
     ports = sim::makeBackends(sim_options);
     rt = std::make_unique<runtime::Runtime>(model, robot::tiltEndoscope(), ports, params, options);
@@ -124,14 +124,15 @@ void BM_ClosedLoopServo(benchmark::State& state) {
   const double latency_s = 1e-3 * static_cast<double>(state.range(1));
   const bool realistic = state.range(2) != 0;
   const int depth = state.range(3) > 0 ? static_cast<int>(state.range(3)) : 1;
-  const bool trilinear = state.range(4) != 0;
+  static const char* const kFilters[] = {"auto", "trilinear", "bilinear"};
+  const char* texture_filter = kFilters[state.range(4)];
   const bool cull = state.range(5) != 0;
   double simulated = 0, wall = 0, vision_work = 0;
   std::uint64_t frames = 0, dropped = 0;
   int converged = 0;
   for (auto _ : state) {
     state.PauseTiming();
-    Loop loop(detector, latency_s, realistic, depth, trilinear, cull);
+    Loop loop(detector, latency_s, realistic, depth, texture_filter, cull);
     if (!loop.rt->execute(0)) {
       state.SkipWithError("execute refused");
       return;
@@ -170,36 +171,38 @@ void BM_ClosedLoopServo(benchmark::State& state) {
   state.counters["frames_processed"] = static_cast<double>(frames) / static_cast<double>(state.iterations());
   state.SetLabel(std::string(vision::toString(detector)) + ", image latency " + std::to_string(state.range(1)) + " ms, " +
                  (realistic ? "realistic" : "ideal") + ", " + std::to_string(depth) + " in flight" +
-                 (trilinear ? "" : ", bilinear textures") + (cull ? "" : ", whole render shaded"));
+                 (state.range(4) != 0 ? std::string(", ") + texture_filter + " textures" : "") +
+                 (cull ? "" : ", whole render shaded"));
 }
 // Third argument: 1 = the realistic world (highlights, blur, AE, JPEG, the FRI arm, breathing), 0 = ideal; the
 // ratio of the two real-time factors at one frame in flight (SIFT, 100 ms) is the cost of realism.
 // Fourth: RuntimeOptions::vision_pipeline_depth (frames in flight; 1 = a frame arriving meanwhile is dropped).
-// Fifth: 1 = MuJoCo's trilinear texture filter (the default, sim::ImageConditions::trilinear_texture_filter),
-// 0 = bilinear in the nearest mipmap level (the option that makes llvmpipe's raster faster): the same loop.
+// Fifth: the texture filter (sim::ImageConditions::texture_filter): 0 = auto, the default (bilinear in the
+// nearest mipmap level on the realistic world's band-limited texture, MuJoCo's trilinear on the ideal world's),
+// 1 = trilinear, 2 = bilinear: the same loop.
 // Sixth: 1 = the render shades only what the frame reads (sim::Options::cull_outside_field_stop, the default;
 // the frames are the same bit for bit), 0 = the whole square render.
 BENCHMARK(BM_ClosedLoopServo)
-    ->Args({static_cast<int>(vision::Detector::Sift), 0, 1, 1, 1, 1})
-    ->Args({static_cast<int>(vision::Detector::Orb), 0, 1, 1, 1, 1})
+    ->Args({static_cast<int>(vision::Detector::Sift), 0, 1, 1, 0, 1})
+    ->Args({static_cast<int>(vision::Detector::Orb), 0, 1, 1, 0, 1})
     // Every frame processed: a result due within one camera period, so the worker analyses frame k while
     // the world simulates frame k + 1 — but frame k + 2 is asked for only after frame k's result is applied.
-    ->Args({static_cast<int>(vision::Detector::Sift), 30, 1, 1, 1, 1})
-    ->Args({static_cast<int>(vision::Detector::Sift), 30, 0, 1, 1, 1})
-    ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 1, 1, 1})  // one frame in three, as `pivot scenario`
-    ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 1, 0, 1})
+    ->Args({static_cast<int>(vision::Detector::Sift), 30, 1, 1, 0, 1})
+    ->Args({static_cast<int>(vision::Detector::Sift), 30, 0, 1, 0, 1})
+    ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 1, 0, 1})  // one frame in three, as `pivot scenario`
+    ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 1, 1, 1})
     ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 1, 1, 0})
-    ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 1, 1, 1})  // the same in the ideal world
-    ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 1, 0, 1})
-    ->Args({static_cast<int>(vision::Detector::Orb), 100, 1, 1, 1, 1})
+    ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 1, 0, 1})  // the same in the ideal world
+    ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 1, 2, 1})
+    ->Args({static_cast<int>(vision::Detector::Orb), 100, 1, 1, 0, 1})
     // Every frame processed at 0.1 s: four frames in flight, so the camera renders frames k + 1 … k + 3 while
     // the worker analyses frame k.
-    ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 4, 1, 1})
     ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 4, 0, 1})
+    ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 4, 1, 1})
     ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 4, 1, 0})
-    ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 4, 1, 1})
     ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 4, 0, 1})
-    ->Args({static_cast<int>(vision::Detector::Orb), 100, 1, 4, 1, 1})
+    ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 4, 2, 1})
+    ->Args({static_cast<int>(vision::Detector::Orb), 100, 1, 4, 0, 1})
     ->Unit(benchmark::kMillisecond)
     ->Iterations(2);
 

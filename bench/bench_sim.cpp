@@ -62,19 +62,22 @@ BENCHMARK(BM_EndoscopeRenderPlusOptics)
 /// Where a frame's time goes (Simulation::frameTruth's stage times, wall ms per frame), at the raw render's
 /// scale range(0) / 100 (Options::render_scale: the ideal render's focal length relative to the raw frame's;
 /// lower renders fewer pixels and softens the image) in the realistic world (range(1) = 1) or the ideal one;
-/// range(2) = 1: MuJoCo's trilinear texture filter (ImageConditions::trilinear_texture_filter, the default),
-/// 0: bilinear in the nearest mipmap level; range(3) = 1: the render shades only what the frame reads
-/// (Options::cull_outside_field_stop, the default), 0: all of it. PIVOT_BENCH_SET=section.field=value changes
+/// range(2): the texture filter (ImageConditions::texture_filter): 0 = auto (the default: bilinear in the
+/// realistic world, trilinear in the ideal one), 1 = MuJoCo's trilinear, 2 = bilinear in the nearest mipmap
+/// level; range(3) = 1: the render shades only what the frame reads (Options::cull_outside_field_stop, the
+/// default), 0: all of it. PIVOT_BENCH_SET=section.field=value changes
 /// one condition (e.g. image.specular=0), as `--set` does for `pivot scenario`.
 void BM_EndoscopeFrameStages(benchmark::State& state) {
   pivot::sim::Options o;
   o.render_scale = 0.01 * static_cast<double>(state.range(0));
   const bool realistic = state.range(1) != 0;
   if (!realistic) o.conditions = pivot::sim::loadConditions("ideal");
-  o.conditions.image.trilinear_texture_filter = state.range(2) != 0;
+  static const char* const kFilters[] = {"auto", "trilinear", "bilinear"};
+  o.conditions.image.texture_filter = kFilters[state.range(2)];
   o.cull_outside_field_stop = state.range(3) != 0;
   if (const char* e = std::getenv("PIVOT_BENCH_SET")) pivot::sim::applyConditionOverride(o.conditions, e);
-  state.SetLabel(std::string(realistic ? "realistic" : "ideal") + (state.range(2) != 0 ? "" : ", bilinear") +
+  state.SetLabel(std::string(realistic ? "realistic" : "ideal") +
+                 (state.range(2) != 0 ? std::string(", ") + kFilters[state.range(2)] : std::string()) +
                  (state.range(3) != 0 ? "" : ", whole render shaded"));
   pivot::sim::Simulation sim(o);
   typicalView(sim);
@@ -97,15 +100,16 @@ void BM_EndoscopeFrameStages(benchmark::State& state) {
   state.counters["process_cpu_ms"] = 1e3 * (processCpuSeconds() - cpu0) / n;
 }
 BENCHMARK(BM_EndoscopeFrameStages)
+    ->Args({100, 1, 0, 1})
+    ->Args({100, 1, 0, 0})
     ->Args({100, 1, 1, 1})
     ->Args({100, 1, 1, 0})
-    ->Args({100, 1, 0, 1})
-    ->Args({75, 1, 1, 1})
-    ->Args({60, 1, 1, 1})
-    ->Args({20, 1, 1, 1})
-    ->Args({100, 0, 1, 1})
-    ->Args({100, 0, 1, 0})
+    ->Args({75, 1, 0, 1})
+    ->Args({60, 1, 0, 1})
+    ->Args({20, 1, 0, 1})
     ->Args({100, 0, 0, 1})
+    ->Args({100, 0, 0, 0})
+    ->Args({100, 0, 2, 1})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 

@@ -444,6 +444,9 @@ struct Simulation::Impl {
     }
   }
 
+  /// The tissue texture's blur, σ in texels of the texture as used (ImageConditions::texture_blur_px is per 1024).
+  double textureBlurTexels() const { return cond.image.texture_blur_px * options.texture_size_px / 1024.0; }
+
   void loadTexture() {
     const int size = options.texture_size_px;
     const std::string& path = cond.image.texture_path.empty() ? options.texture_path : cond.image.texture_path;
@@ -456,7 +459,7 @@ struct Simulation::Impl {
     }
     // Real tissue has fewer, softer features than the procedural texture (README §Conditions, tissue texture).
     if (cond.image.texture_blur_px > 0.0) {
-      cv::GaussianBlur(texture, texture, cv::Size(), cond.image.texture_blur_px * size / 1024.0);
+      cv::GaussianBlur(texture, texture, cv::Size(), textureBlurTexels());
     }
     const int id = mj_name2id(m, mjOBJ_TEXTURE, "tissue");
     if (id < 0 || m->tex_width[id] != size || m->tex_height[id] != size) throw SimError("tissue texture slot missing");
@@ -802,13 +805,13 @@ struct Simulation::Impl {
     scene.flags[mjRND_REFLECTION] = 0;
     scene.flags[mjRND_SKYBOX] = 0;
     scene.flags[mjRND_FOG] = 0;
-    // The tissue's minification (ImageConditions::trilinear_texture_filter); MuJoCo makes every texture trilinear.
+    // The tissue's minification (ImageConditions::texture_filter); MuJoCo makes every texture trilinear.
     std::vector<unsigned> textures_2d;
     for (int i = 0; i < render_context.ntexture; ++i) {
       if (render_context.textureType[i] == mjTEXTURE_2D) textures_2d.push_back(render_context.texture[i]);
     }
     gl->setMinificationFilter(textures_2d.data(), static_cast<int>(textures_2d.size()),
-                              cond.image.trilinear_texture_filter);
+                              trilinearTextureFilter(cond.image, textureBlurTexels()));
     gl_ready = true;
   }
 

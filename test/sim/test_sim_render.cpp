@@ -195,22 +195,27 @@ TEST(SimRender, NearbyViewsGiveAHomographyWithManyInliers) {
 
 TEST(SimRender, TheTextureFilterIsInvisibleToTheServo) {
   // Bilinear minification in the nearest mipmap level against MuJoCo's trilinear one (ImageConditions::
-  // trilinear_texture_filter, the default): the renders differ, but the servo's homography
-  // between the two renders of one pose is the identity to within 0.05 px: a twentieth of the 1 px the servo
-  // converges to, and of the order of two frames of a still view with other sensor noise (README).
+  // texture_filter): the renders differ, but the servo's homography between the two renders of one pose is the
+  // identity to within 0.05 px: a twentieth of the 1 px the servo converges to, and of the order of two frames
+  // of a still view with other sensor noise (README). And "auto", the default, is the trilinear filter on the
+  // ideal world's unblurred texture and the bilinear one on the realistic world's (1.6 texels: band-limited).
   for (const char* world : {"ideal", "realistic"}) {
     EndoscopeCameraModel camera;
-    auto render = [&](bool trilinear) {
+    auto render = [&](const char* filter) {
       Options o = testOptions();
       o.conditions = loadConditions(world);
-      o.conditions.image.trilinear_texture_filter = trilinear;
+      o.conditions.image.texture_filter = filter;
       o.conditions.arm.command_guard = false;  // driveTo's one jump of the set-point
       Simulation sim(o);
       camera = sim.endoscopeCameraModel();
       driveTo(sim, 0.07, 0.03, -0.02);
       return sim.renderEndoscope();
     };
-    const cv::Mat bilinear = render(false), trilinear = render(true);
+    const cv::Mat bilinear = render("bilinear"), trilinear = render("trilinear"), automatic = render("auto");
+    EXPECT_EQ(loadConditions(world).image.texture_filter, "auto") << world;
+    const bool band_limited = std::string(world) == "realistic";
+    EXPECT_EQ(cv::norm(automatic, band_limited ? bilinear : trilinear, cv::NORM_INF), 0.0)
+        << world << ": auto must be the " << (band_limited ? "bilinear" : "trilinear") << " filter";
     const double difference = meanAbsDiff(bilinear, trilinear);
     EXPECT_GT(difference, 0.0) << world << ": the filter must change the render";
     vision::Preprocessor preprocessor(toVisionCameraModel(camera));
@@ -225,6 +230,14 @@ TEST(SimRender, TheTextureFilterIsInvisibleToTheServo) {
     ASSERT_TRUE(result.ok()) << world << ": " << vision::toString(result.status);
     EXPECT_LT(result.servo_mpd_px, 0.05) << world;
   }
+  // The rule's threshold: blurred by less than 1.5 texels, the texture is not band-limited.
+  ImageConditions image;
+  EXPECT_TRUE(trilinearTextureFilter(image, 1.49));
+  EXPECT_FALSE(trilinearTextureFilter(image, 1.5));
+  image.texture_filter = "trilinear";
+  EXPECT_TRUE(trilinearTextureFilter(image, 3.0));
+  image.texture_filter = "bilinear";
+  EXPECT_FALSE(trilinearTextureFilter(image, 0.0));
 }
 
 // Options::cull_outside_field_stop (default on) masks the render's pixels no frame reads, so the renderer
