@@ -40,6 +40,7 @@ const char* toString(Reason reason) {
     case Reason::Servoing: return "servoing";
     case Reason::PreprocessingFailed: return "preprocessing_failed";
     case Reason::RobotLost: return "robot_lost";
+    case Reason::Diverging: return "diverging";
   }
   return "unknown";
 }
@@ -62,6 +63,7 @@ const char* describe(Reason reason) {
     case Reason::Servoing: return "not while servoing: press STOP first";
     case Reason::PreprocessingFailed: return "the frame could not be processed (no field-of-view circle: check the lighting)";
     case Reason::RobotLost: return "no joint state from the robot for too long (robot link lost)";
+    case Reason::Diverging: return "the image error grew while servoing towards the view (a wrong estimate?): stopped";
   }
   return "unknown reason";
 }
@@ -97,6 +99,9 @@ std::string sessionChecks(const SessionParams& p) {
   if (!(p.abort_after_s >= p.hold_after_s) || !std::isfinite(p.abort_after_s)) return "abort_after_s must be >= hold_after_s";
   if (!(p.rcm_fault_bound_m > 0) || !std::isfinite(p.rcm_fault_bound_m)) return "rcm_fault_bound_m must be > 0";
   if (p.final_confirm_frames < 1) return "final_confirm_frames must be >= 1";
+  if (!(p.divergence_rise_px > 0) || !std::isfinite(p.divergence_rise_px)) return "divergence_rise_px must be > 0";
+  if (!(p.divergence_ratio >= 1) || !std::isfinite(p.divergence_ratio)) return "divergence_ratio must be >= 1";
+  if (p.divergence_frames < 0) return "divergence_frames must be >= 0 (0 = off)";
   if (!(p.manual_twist_timeout_s > 0) || !std::isfinite(p.manual_twist_timeout_s)) return "manual_twist_timeout_s must be > 0";
   if (p.moving_average_length < 1) return "moving_average_length must be >= 1";
   if (!(p.unverified_edge_cost >= 1.0)) return "unverified_edge_cost must be >= 1";
@@ -195,6 +200,25 @@ struct ServoSession::Impl {
   double last_new_frame_time = 0.0;
   std::uint64_t last_frame_sequence = 0;
   bool have_frame_sequence = false;
+  // The divergence watchdog (SessionParams::divergence_*): the goal it watches, the lowest MPD since, and how
+  // many consecutive estimates have been past both thresholds.
+  std::uint64_t watched_generation = ~std::uint64_t{0};
+  double lowest_mpd_px = 0.0;
+  int rising_estimates = 0;
+  /// Feeds one valid estimate of the current goal to the watchdog; true when the servo is diverging.
+  bool diverging(const FrameAnalysis& a) {
+    if (a.generation != watched_generation) {  // a new goal (or the next vertex of the path)
+      watched_generation = a.generation;
+      lowest_mpd_px = a.mpd_px;
+      rising_estimates = 0;
+      return false;
+    }
+    lowest_mpd_px = std::min(lowest_mpd_px, a.mpd_px);
+    const bool rising = a.mpd_px >= lowest_mpd_px + params.divergence_rise_px &&
+                        a.mpd_px >= params.divergence_ratio * lowest_mpd_px;
+    rising_estimates = rising ? rising_estimates + 1 : 0;
+    return params.divergence_frames > 0 && rising_estimates >= params.divergence_frames;
+  }
   int confirm_count = 0;
   /// Mean and standard deviation of the confirming frames' MPDs (sums of x and x², counted by confirm_count).
   struct Moments {
@@ -522,6 +546,10 @@ void ServoSession::applyAnalysis(const FrameAnalysis& a) {
   s.last_valid_homography_time = a.time_s;
   s.mpd_px = a.mpd_px;
   s.inliers = a.inliers;
+  if (s.diverging(a)) {
+    s.enterState(SessionState::Aborted, Reason::Diverging);
+    return;
+  }
 
   const bool last = s.path_index + 1 >= static_cast<int>(s.path.size());
   // docs/method.md §respiratory-compensation: on the last view, remove the error's periodic part in the

@@ -233,6 +233,56 @@ TEST(ServoSession, WatchdogsHoldThenAbort) {
   EXPECT_EQ(r.session.feedback().reason, Reason::HomographyLost);
 }
 
+// The divergence watchdog (SessionParams::divergence_*, docs/method.md §divergence): a servo whose image error
+// grows away from its lowest since the goal was set is stopped with zero velocity and Reason::Diverging; the
+// swings of breathing and a single outlying estimate are not divergence.
+TEST(ServoSession, AGrowingImageErrorAbortsAsDivergingWithZeroVelocity) {
+  Rig r;
+  ASSERT_NO_FATAL_FAILURE(r.startServoToFirstView());
+  const SessionParams& p = r.session.params();
+  EXPECT_DOUBLE_EQ(p.divergence_rise_px, 12.0);
+  EXPECT_EQ(p.divergence_frames, 2);
+  // Converging from 20 px to 14 px, then a breathing-like swing of 4 px about it, twice: still servoing.
+  for (double dx : {20.0, 18.0, 16.0, 14.0, 18.0, 14.0, 18.0, 14.0}) {
+    r.session.processFrame(r.frame(dx, 0));
+    ASSERT_TRUE(r.session.feedback().homography_valid) << dx;
+    r.tick();
+  }
+  EXPECT_EQ(r.session.feedback().state, SessionState::Servoing);
+  // One estimate 14 px above the lowest, then back: one is not a trend.
+  r.session.processFrame(r.frame(28, 0));
+  EXPECT_EQ(r.session.feedback().state, SessionState::Servoing);
+  r.session.processFrame(r.frame(14, 0));
+  EXPECT_TRUE(r.tick().moving);
+  // Away from the view (the MPD is 0.97 of the shift on these frames, so the lowest is 13.6 px): 24 px is 9.7
+  // above it, 28 px 13.5 (the first past both thresholds), 31 px the second.
+  for (double dx : {17.0, 20.0, 24.0, 28.0}) {
+    r.session.processFrame(r.frame(dx, 0));
+    EXPECT_EQ(r.session.feedback().state, SessionState::Servoing) << dx;
+  }
+  r.session.processFrame(r.frame(31, 0));
+  EXPECT_EQ(r.session.feedback().state, SessionState::Aborted);
+  EXPECT_EQ(r.session.feedback().reason, Reason::Diverging);
+  EXPECT_STREQ(toString(Reason::Diverging), "diverging");
+  const ControlCommand c = r.tick();
+  EXPECT_FALSE(c.moving);
+  EXPECT_TRUE(c.qd_command.isZero(0.0));
+  // Off (0 frames): the same estimates do not stop the servo.
+  SessionParams off;
+  off.divergence_frames = 0;
+  Rig q(off);
+  ASSERT_NO_FATAL_FAILURE(q.startServoToFirstView());
+  for (double dx : {14.0, 17.0, 20.0, 23.0, 26.0, 29.0, 32.0}) q.session.processFrame(q.frame(dx, 0));
+  EXPECT_EQ(q.session.feedback().state, SessionState::Servoing);
+  // Bad values are refused with the parameter's name.
+  SessionParams bad;
+  bad.divergence_ratio = 0.9;
+  EXPECT_NE(validateSessionParams(bad).find("divergence_ratio"), std::string::npos);
+  bad = {};
+  bad.divergence_frames = -1;
+  EXPECT_NE(validateSessionParams(bad).find("divergence_frames"), std::string::npos);
+}
+
 TEST(ServoSession, FrozenFrameAbortsAsFramesLost) {
   Rig r;
   ASSERT_NO_FATAL_FAILURE(r.startServoToFirstView());

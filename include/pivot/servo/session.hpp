@@ -61,6 +61,7 @@ enum class Reason {
   Servoing,               ///< a valid request that must wait until the servo stops (twist, capture, …)
   PreprocessingFailed,    ///< capture refused: no field-of-view circle / bad frame
   RobotLost,              ///< no joint state from the robot for too long (link lost) → fault
+  Diverging,              ///< the servo's MPD grew while servoing towards one view (SessionParams::divergence_*)
 };
 /// The reason in words, for logs and the GUI.
 const char* describe(Reason reason);
@@ -164,6 +165,14 @@ struct SessionParams {
   double manual_twist_timeout_s = 0.2;       ///< dead-man: a manual twist not refreshed this long → zero
   int final_confirm_frames = 5;              ///< consecutive frames below mpd_final_px to converge
   double refused_steps_abort_s = 0.5;        ///< controller refusing every step this long → abort
+  /// Divergence watchdog (docs/method.md §divergence): servoing towards one view, the servo's MPD on
+  /// `divergence_frames` consecutive valid estimates at least `divergence_rise_px` above and `divergence_ratio`
+  /// times its lowest since that view became the goal → abort (zero velocity), Reason::Diverging. A servo that
+  /// follows a wrong estimate drives the camera away from the view until the view is lost; this stops it first.
+  /// The MPD's own rises in 18 normal trials were at most 5.8 px (breathing, instruments); 0 frames = off.
+  double divergence_rise_px = 12.0;
+  double divergence_ratio = 1.15;
+  int divergence_frames = 2;
   /// Trocar following (beyond the paper, docs/method.md §trocar-following): at every controller step the
   /// RCM target x_trocar moves towards the patient's port, estimated from JointState::external_torque and
   /// the model's Jacobians at the RCM point. Off by default: the paper's fixed RCM, and on a real arm the
