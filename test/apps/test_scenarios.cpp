@@ -62,6 +62,30 @@ TEST(Scenario, RepositionClockwiseConverges) {
   EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), static_cast<std::ptrdiff_t>(m.earlier_samples.size() + 1));
 }
 
+// The divergence watchdog in closed loop (SessionParams::divergence_*, docs/method.md §divergence). Rendered with
+// the bilinear texture filter, which aliases on the ideal world's unblurred texture (README §Conditions), the
+// return of reposition-cw seed 1 starts on a wrong rotation estimate, and the servo turns the camera away from
+// the view. The watchdog stops it about a second in; without it the servo runs on until no homography is
+// found, with the tip farther from the view.
+TEST(Scenario, AServoFollowingAWrongEstimateIsStoppedAsDiverging) {
+  Options o = ciOptions();
+  o.condition_overrides = {"image.texture_filter=bilinear"};
+  const Metrics m = run(Kind::RepositionCw, o);
+  print(m);
+  EXPECT_FALSE(m.success);
+  EXPECT_NE(m.failure.find(servo::describe(servo::Reason::Diverging)), std::string::npos) << m.failure;
+  EXPECT_LT(m.execution_time_s, 2.0);
+  o.servo_overrides = {"divergence_frames=0"};
+  const Metrics off = run(Kind::RepositionCw, o);
+  print(off);
+  EXPECT_FALSE(off.success);
+  EXPECT_NE(off.failure.find(servo::describe(servo::Reason::HomographyLost)), std::string::npos) << off.failure;
+  std::fprintf(stderr, "tip from the view at the end: %.2f mm with the watchdog, %.2f mm without\n", m.tip_deviation_mm,
+               off.tip_deviation_mm);
+  EXPECT_LT(m.tip_deviation_mm, off.tip_deviation_mm - 2.0);
+  EXPECT_EQ(m.limit_violations, 0);
+}
+
 // Any serial arm: the 6-joint UR5e (square composite Jacobian, no null space) carrying the same tilt scope,
 // its world and start pose derived from its URDF, converges within the LBR's tolerances.
 // In the default (realistic) world, with the tolerances of the LBR's realistic run below.
