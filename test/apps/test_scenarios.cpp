@@ -62,7 +62,8 @@ TEST(Scenario, RepositionClockwiseConverges) {
   EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), static_cast<std::ptrdiff_t>(m.earlier_samples.size() + 1));
 }
 
-// The divergence watchdog in closed loop (SessionParams::divergence_*, docs/method.md §divergence). Rendered with
+// The divergence watchdog in closed loop (SessionParams::divergence_*, off by default and on here with 2 estimates;
+// docs/method.md §divergence). Rendered with
 // the bilinear texture filter, which aliases on the ideal world's unblurred texture (README §Conditions), the
 // return of reposition-cw seed 1 starts on a wrong rotation estimate, and the servo turns the camera away from
 // the view. The watchdog stops it about a second in; without it the servo runs on until no homography is
@@ -70,6 +71,7 @@ TEST(Scenario, RepositionClockwiseConverges) {
 TEST(Scenario, AServoFollowingAWrongEstimateIsStoppedAsDiverging) {
   Options o = ciOptions();
   o.condition_overrides = {"image.texture_filter=bilinear"};
+  o.servo_overrides = {"divergence_frames=2"};
   const Metrics m = run(Kind::RepositionCw, o);
   print(m);
   EXPECT_FALSE(m.success);

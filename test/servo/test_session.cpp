@@ -237,7 +237,10 @@ TEST(ServoSession, WatchdogsHoldThenAbort) {
 // grows away from its lowest since the goal was set is stopped with zero velocity and Reason::Diverging; the
 // swings of breathing and a single outlying estimate are not divergence.
 TEST(ServoSession, AGrowingImageErrorAbortsAsDivergingWithZeroVelocity) {
-  Rig r;
+  EXPECT_EQ(SessionParams{}.divergence_frames, 0);  // off by default (docs/method.md §divergence)
+  SessionParams on;
+  on.divergence_frames = 2;
+  Rig r(on);
   ASSERT_NO_FATAL_FAILURE(r.startServoToFirstView());
   const SessionParams& p = r.session.params();
   EXPECT_DOUBLE_EQ(p.divergence_rise_px, 12.0);
@@ -267,10 +270,8 @@ TEST(ServoSession, AGrowingImageErrorAbortsAsDivergingWithZeroVelocity) {
   const ControlCommand c = r.tick();
   EXPECT_FALSE(c.moving);
   EXPECT_TRUE(c.qd_command.isZero(0.0));
-  // Off (0 frames): the same estimates do not stop the servo.
-  SessionParams off;
-  off.divergence_frames = 0;
-  Rig q(off);
+  // Off (0 frames, the default): the same estimates do not stop the servo.
+  Rig q;
   ASSERT_NO_FATAL_FAILURE(q.startServoToFirstView());
   for (double dx : {14.0, 17.0, 20.0, 23.0, 26.0, 29.0, 32.0}) q.session.processFrame(q.frame(dx, 0));
   EXPECT_EQ(q.session.feedback().state, SessionState::Servoing);

@@ -169,10 +169,11 @@ struct SessionParams {
   /// `divergence_frames` consecutive valid estimates at least `divergence_rise_px` above and `divergence_ratio`
   /// times its lowest since that view became the goal → abort (zero velocity), Reason::Diverging. A servo that
   /// follows a wrong estimate drives the camera away from the view until the view is lost; this stops it first.
-  /// The MPD's own rises in 18 normal trials were at most 5.8 px (breathing, instruments); 0 frames = off.
+  /// Off by default (0 frames): a servo oscillating under a long image latency (0.2 s) raises its MPD by 20–34 px
+  /// and still converges, and these thresholds would stop it. 2 is the setting tested in closed loop.
   double divergence_rise_px = 12.0;
   double divergence_ratio = 1.15;
-  int divergence_frames = 2;
+  int divergence_frames = 0;
   /// Trocar following (beyond the paper, docs/method.md §trocar-following): at every controller step the
   /// RCM target x_trocar moves towards the patient's port, estimated from JointState::external_torque and
   /// the model's Jacobians at the RCM point. Off by default: the paper's fixed RCM, and on a real arm the
