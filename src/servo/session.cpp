@@ -672,7 +672,11 @@ ControlCommand ServoSession::controlStep(const JointState& js) {
         s.enterState(SessionState::Aborted, Reason::HomographyLost);
         return s.hold(js.position);
       }
-      if (since_valid > s.params.hold_after_s || since_frame > s.params.hold_after_s || s.filter.empty()) {
+      // docs/method.md §divergence: no valid homography right after an estimate that rose past the divergence
+      // thresholds → hold at once, rather than steer on for hold_after_s on a trend that was leaving the view.
+      const bool lost_while_rising = !s.homography_valid && s.rising_estimates > 0;
+      if (since_valid > s.params.hold_after_s || since_frame > s.params.hold_after_s || s.filter.empty() ||
+          lost_while_rising) {
         s.reset_task_pending = true;  // derivative memory is stale after a hold
         return s.hold(js.position);
       }

@@ -62,30 +62,35 @@ TEST(Scenario, RepositionClockwiseConverges) {
   EXPECT_EQ(std::count(csv.begin(), csv.end(), '\n'), static_cast<std::ptrdiff_t>(m.earlier_samples.size() + 1));
 }
 
-// The divergence watchdog in closed loop (SessionParams::divergence_*, off by default and on here with 2 estimates;
-// docs/method.md §divergence). Rendered with
+// The divergence watchdog in closed loop (SessionParams::divergence_*, docs/method.md §divergence). Rendered with
 // the bilinear texture filter, which aliases on the ideal world's unblurred texture (README §Conditions), the
 // return of reposition-cw seed 1 starts on a wrong rotation estimate, and the servo turns the camera away from
-// the view. The watchdog stops it about a second in; without it the servo runs on until no homography is
-// found, with the tip farther from the view.
+// the view until no homography is found. By default (the abort off) the servo holds as soon as the homography is
+// lost after a rising estimate; with the abort on (2 estimates) it stops about a second in; with neither (the
+// rise threshold out of reach) it steers on for hold_after_s after the view is lost, the tip farther from it.
 TEST(Scenario, AServoFollowingAWrongEstimateIsStoppedAsDiverging) {
   Options o = ciOptions();
   o.condition_overrides = {"image.texture_filter=bilinear"};
+  const Metrics held = run(Kind::RepositionCw, o);  // the defaults
+  print(held);
+  EXPECT_FALSE(held.success);
+  EXPECT_NE(held.failure.find(servo::describe(servo::Reason::HomographyLost)), std::string::npos) << held.failure;
   o.servo_overrides = {"divergence_frames=2"};
-  const Metrics m = run(Kind::RepositionCw, o);
-  print(m);
-  EXPECT_FALSE(m.success);
-  EXPECT_NE(m.failure.find(servo::describe(servo::Reason::Diverging)), std::string::npos) << m.failure;
-  EXPECT_LT(m.execution_time_s, 2.0);
-  o.servo_overrides = {"divergence_frames=0"};
-  const Metrics off = run(Kind::RepositionCw, o);
-  print(off);
-  EXPECT_FALSE(off.success);
-  EXPECT_NE(off.failure.find(servo::describe(servo::Reason::HomographyLost)), std::string::npos) << off.failure;
-  std::fprintf(stderr, "tip from the view at the end: %.2f mm with the watchdog, %.2f mm without\n", m.tip_deviation_mm,
-               off.tip_deviation_mm);
-  EXPECT_LT(m.tip_deviation_mm, off.tip_deviation_mm - 2.0);
-  EXPECT_EQ(m.limit_violations, 0);
+  const Metrics stopped = run(Kind::RepositionCw, o);
+  print(stopped);
+  EXPECT_FALSE(stopped.success);
+  EXPECT_NE(stopped.failure.find(servo::describe(servo::Reason::Diverging)), std::string::npos) << stopped.failure;
+  EXPECT_LT(stopped.execution_time_s, 2.0);
+  o.servo_overrides = {"divergence_rise_px=1000"};
+  const Metrics unwatched = run(Kind::RepositionCw, o);
+  print(unwatched);
+  EXPECT_FALSE(unwatched.success);
+  std::fprintf(stderr, "tip from the view at the end: %.2f mm stopped, %.2f mm held at the loss, %.2f mm unwatched\n",
+               stopped.tip_deviation_mm, held.tip_deviation_mm, unwatched.tip_deviation_mm);
+  EXPECT_LT(stopped.tip_deviation_mm, held.tip_deviation_mm);
+  EXPECT_LT(held.tip_deviation_mm, unwatched.tip_deviation_mm - 2.0);
+  EXPECT_EQ(held.limit_violations, 0);
+  EXPECT_EQ(stopped.limit_violations, 0);
 }
 
 // Any serial arm: the 6-joint UR5e (square composite Jacobian, no null space) carrying the same tilt scope,
