@@ -169,8 +169,9 @@ struct SessionParams {
   /// `divergence_frames` consecutive valid estimates at least `divergence_rise_px` above and `divergence_ratio`
   /// times its lowest since that view became the goal → abort (zero velocity), Reason::Diverging. A servo that
   /// follows a wrong estimate drives the camera away from the view until the view is lost; this stops it first.
-  /// Off by default (0 frames): a servo oscillating under a long image latency (0.2 s) raises its MPD by 20–34 px
-  /// and still converges, and these thresholds would stop it. 2 is the setting tested in closed loop.
+  /// The abort is off by default (0 frames): a servo oscillating under a long image latency (0.2 s) raises its MPD
+  /// by 20–34 px and still converges, and these thresholds would stop it. 2 is the setting tested in closed loop.
+  /// Always on: no valid homography right after an estimate past both thresholds holds at once (controlStep).
   double divergence_rise_px = 12.0;
   double divergence_ratio = 1.15;
   int divergence_frames = 0;
