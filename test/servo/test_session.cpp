@@ -270,11 +270,30 @@ TEST(ServoSession, AGrowingImageErrorAbortsAsDivergingWithZeroVelocity) {
   const ControlCommand c = r.tick();
   EXPECT_FALSE(c.moving);
   EXPECT_TRUE(c.qd_command.isZero(0.0));
-  // Off (0 frames, the default): the same estimates do not stop the servo.
+  // Off (0 frames, the default): the same estimates do not stop the servo …
   Rig q;
   ASSERT_NO_FATAL_FAILURE(q.startServoToFirstView());
   for (double dx : {14.0, 17.0, 20.0, 23.0, 26.0, 29.0, 32.0}) q.session.processFrame(q.frame(dx, 0));
   EXPECT_EQ(q.session.feedback().state, SessionState::Servoing);
+  EXPECT_TRUE(q.tick().moving);
+  // … but a frame without a homography right after them holds at once (not after hold_after_s) …
+  const cv::Mat black(480, 480, CV_8UC3, cv::Scalar::all(0));
+  q.session.processFrame(Frame{black, q.t, ++q.sequence});
+  ControlCommand held = q.tick();
+  EXPECT_FALSE(held.moving);
+  EXPECT_TRUE(held.qd_command.isZero(0.0));
+  EXPECT_EQ(q.session.feedback().state, SessionState::Servoing);
+  // … and a valid estimate that is not rising (23 px: less than 12 above the lowest) lets it go on.
+  q.session.processFrame(q.frame(24, 0));
+  ASSERT_TRUE(q.session.feedback().homography_valid);
+  q.tick();  // the task state resets after a hold
+  EXPECT_TRUE(q.tick().moving);
+  // Without the rise, a lost frame steers on on the last estimates until hold_after_s.
+  Rig w;
+  ASSERT_NO_FATAL_FAILURE(w.startServoToFirstView());
+  for (double dx : {20.0, 18.0, 16.0}) w.session.processFrame(w.frame(dx, 0));
+  w.session.processFrame(Frame{black, w.t, ++w.sequence});
+  EXPECT_TRUE(w.tick().moving);
   // Bad values are refused with the parameter's name.
   SessionParams bad;
   bad.divergence_ratio = 0.9;
