@@ -80,7 +80,7 @@ BENCHMARK(BM_RuntimeControlTick)->Arg(7)->Arg(6)->Unit(benchmark::kMicrosecond);
 struct Loop {
   /// @param realistic the default realistic conditions (true) or the ideal world
   Loop(vision::Detector detector, double latency_s, bool realistic = true, int pipeline_depth = 1,
-       const char* texture_filter = "auto", bool cull = true) {
+       const char* texture_filter = "trilinear", bool cull = true) {
     servo::SessionParams params;
     params.homography.detector = detector;
     runtime::RuntimeOptions options;
@@ -124,7 +124,7 @@ void BM_ClosedLoopServo(benchmark::State& state) {
   const double latency_s = 1e-3 * static_cast<double>(state.range(1));
   const bool realistic = state.range(2) != 0;
   const int depth = state.range(3) > 0 ? static_cast<int>(state.range(3)) : 1;
-  static const char* const kFilters[] = {"auto", "trilinear", "bilinear"};
+  static const char* const kFilters[] = {"trilinear", "bilinear"};
   const char* texture_filter = kFilters[state.range(4)];
   const bool cull = state.range(5) != 0;
   double simulated = 0, wall = 0, vision_work = 0;
@@ -177,9 +177,8 @@ void BM_ClosedLoopServo(benchmark::State& state) {
 // Third argument: 1 = the realistic world (highlights, blur, AE, JPEG, the FRI arm, breathing), 0 = ideal; the
 // ratio of the two real-time factors at one frame in flight (SIFT, 100 ms) is the cost of realism.
 // Fourth: RuntimeOptions::vision_pipeline_depth (frames in flight; 1 = a frame arriving meanwhile is dropped).
-// Fifth: the texture filter (sim::ImageConditions::texture_filter): 0 = auto, the default (bilinear in the
-// nearest mipmap level on the realistic world's band-limited texture, MuJoCo's trilinear on the ideal world's),
-// 1 = trilinear, 2 = bilinear: the same loop.
+// Fifth: the texture filter (sim::ImageConditions::texture_filter): 0 = MuJoCo's trilinear, the default,
+// 1 = bilinear in the nearest mipmap level (faster on llvmpipe, but not the same world over trials): the same loop.
 // Sixth: 1 = the render shades only what the frame reads (sim::Options::cull_outside_field_stop, the default;
 // the frames are the same bit for bit), 0 = the whole square render.
 BENCHMARK(BM_ClosedLoopServo)
@@ -191,17 +190,17 @@ BENCHMARK(BM_ClosedLoopServo)
     ->Args({static_cast<int>(vision::Detector::Sift), 30, 0, 1, 0, 1})
     ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 1, 0, 1})  // one frame in three, as `pivot scenario`
     ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 1, 1, 1})
-    ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 1, 1, 0})
+    ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 1, 0, 0})
     ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 1, 0, 1})  // the same in the ideal world
-    ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 1, 2, 1})
+    ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 1, 1, 1})
     ->Args({static_cast<int>(vision::Detector::Orb), 100, 1, 1, 0, 1})
     // Every frame processed at 0.1 s: four frames in flight, so the camera renders frames k + 1 … k + 3 while
     // the worker analyses frame k.
     ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 4, 0, 1})
     ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 4, 1, 1})
-    ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 4, 1, 0})
+    ->Args({static_cast<int>(vision::Detector::Sift), 100, 1, 4, 0, 0})
     ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 4, 0, 1})
-    ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 4, 2, 1})
+    ->Args({static_cast<int>(vision::Detector::Sift), 100, 0, 4, 1, 1})
     ->Args({static_cast<int>(vision::Detector::Orb), 100, 1, 4, 0, 1})
     ->Unit(benchmark::kMillisecond)
     ->Iterations(2);

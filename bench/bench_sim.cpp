@@ -62,9 +62,8 @@ BENCHMARK(BM_EndoscopeRenderPlusOptics)
 /// Where a frame's time goes (Simulation::frameTruth's stage times, wall ms per frame), at the raw render's
 /// scale range(0) / 100 (Options::render_scale: the ideal render's focal length relative to the raw frame's;
 /// lower renders fewer pixels and softens the image) in the realistic world (range(1) = 1) or the ideal one;
-/// range(2): the texture filter (ImageConditions::texture_filter): 0 = auto (the default: bilinear in the
-/// realistic world, trilinear in the ideal one), 1 = MuJoCo's trilinear, 2 = bilinear in the nearest mipmap
-/// level; range(3) = 1: the render shades only what the frame reads (Options::cull_outside_field_stop, the
+/// range(2): the texture filter (ImageConditions::texture_filter): 0 = MuJoCo's trilinear (the default),
+/// 1 = bilinear in the nearest mipmap level; range(3) = 1: the render shades only what the frame reads (Options::cull_outside_field_stop, the
 /// default), 0: all of it. PIVOT_BENCH_SET=section.field=value changes
 /// one condition (e.g. image.specular=0), as `--set` does for `pivot scenario`.
 void BM_EndoscopeFrameStages(benchmark::State& state) {
@@ -72,7 +71,7 @@ void BM_EndoscopeFrameStages(benchmark::State& state) {
   o.render_scale = 0.01 * static_cast<double>(state.range(0));
   const bool realistic = state.range(1) != 0;
   if (!realistic) o.conditions = pivot::sim::loadConditions("ideal");
-  static const char* const kFilters[] = {"auto", "trilinear", "bilinear"};
+  static const char* const kFilters[] = {"trilinear", "bilinear"};
   o.conditions.image.texture_filter = kFilters[state.range(2)];
   o.cull_outside_field_stop = state.range(3) != 0;
   if (const char* e = std::getenv("PIVOT_BENCH_SET")) pivot::sim::applyConditionOverride(o.conditions, e);
@@ -109,7 +108,7 @@ BENCHMARK(BM_EndoscopeFrameStages)
     ->Args({20, 1, 0, 1})
     ->Args({100, 0, 0, 1})
     ->Args({100, 0, 0, 0})
-    ->Args({100, 0, 2, 1})
+    ->Args({100, 0, 1, 1})
     ->Unit(benchmark::kMillisecond)
     ->UseRealTime();
 

@@ -57,7 +57,7 @@ std::vector<ParamField> fields(Conditions& c) {
       {"image", "texture_blur_px", &i.texture_blur_px, 0, 20},
       {"image", "texture_path", &i.texture_path},
       {"image", "haze", &i.haze, 0, 0.9},
-      {"image", "texture_filter", &i.texture_filter, 0, 0, {"auto", "trilinear", "bilinear"}},
+      {"image", "texture_filter", &i.texture_filter, 0, 0, {"trilinear", "bilinear"}},
   };
 }
 

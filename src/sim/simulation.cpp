@@ -811,7 +811,7 @@ struct Simulation::Impl {
       if (render_context.textureType[i] == mjTEXTURE_2D) textures_2d.push_back(render_context.texture[i]);
     }
     gl->setMinificationFilter(textures_2d.data(), static_cast<int>(textures_2d.size()),
-                              trilinearTextureFilter(cond.image, textureBlurTexels()));
+                              trilinearTextureFilter(cond.image));
     gl_ready = true;
   }
 

@@ -197,8 +197,7 @@ TEST(SimRender, TheTextureFilterIsInvisibleToTheServo) {
   // Bilinear minification in the nearest mipmap level against MuJoCo's trilinear one (ImageConditions::
   // texture_filter): the renders differ, but the servo's homography between the two renders of one pose is the
   // identity to within 0.05 px: a twentieth of the 1 px the servo converges to, and of the order of two frames
-  // of a still view with other sensor noise (README). And "auto", the default, is the trilinear filter on the
-  // ideal world's unblurred texture and the bilinear one on the realistic world's (1.6 texels: band-limited).
+  // of a still view with other sensor noise (README). The default is the trilinear one.
   for (const char* world : {"ideal", "realistic"}) {
     EndoscopeCameraModel camera;
     auto render = [&](const char* filter) {
@@ -211,11 +210,8 @@ TEST(SimRender, TheTextureFilterIsInvisibleToTheServo) {
       driveTo(sim, 0.07, 0.03, -0.02);
       return sim.renderEndoscope();
     };
-    const cv::Mat bilinear = render("bilinear"), trilinear = render("trilinear"), automatic = render("auto");
-    EXPECT_EQ(loadConditions(world).image.texture_filter, "auto") << world;
-    const bool band_limited = std::string(world) == "realistic";
-    EXPECT_EQ(cv::norm(automatic, band_limited ? bilinear : trilinear, cv::NORM_INF), 0.0)
-        << world << ": auto must be the " << (band_limited ? "bilinear" : "trilinear") << " filter";
+    const cv::Mat bilinear = render("bilinear"), trilinear = render("trilinear");
+    EXPECT_EQ(loadConditions(world).image.texture_filter, "trilinear") << world;
     const double difference = meanAbsDiff(bilinear, trilinear);
     EXPECT_GT(difference, 0.0) << world << ": the filter must change the render";
     vision::Preprocessor preprocessor(toVisionCameraModel(camera));
@@ -230,14 +226,12 @@ TEST(SimRender, TheTextureFilterIsInvisibleToTheServo) {
     ASSERT_TRUE(result.ok()) << world << ": " << vision::toString(result.status);
     EXPECT_LT(result.servo_mpd_px, 0.05) << world;
   }
-  // The rule's threshold: blurred by less than 1.5 texels, the texture is not band-limited.
   ImageConditions image;
-  EXPECT_TRUE(trilinearTextureFilter(image, 1.49));
-  EXPECT_FALSE(trilinearTextureFilter(image, 1.5));
-  image.texture_filter = "trilinear";
-  EXPECT_TRUE(trilinearTextureFilter(image, 3.0));
+  EXPECT_TRUE(trilinearTextureFilter(image));
   image.texture_filter = "bilinear";
-  EXPECT_FALSE(trilinearTextureFilter(image, 0.0));
+  EXPECT_FALSE(trilinearTextureFilter(image));
+  Conditions bad;
+  EXPECT_THROW(applyConditionOverride(bad, "image.texture_filter=auto"), ConditionsError);
 }
 
 // Options::cull_outside_field_stop (default on) masks the render's pixels no frame reads, so the renderer

@@ -92,28 +92,16 @@ struct ImageConditions {
   std::string texture_path;                       ///< if set, this image is the tissue texture
   double haze = 0.0;                              ///< smoke/haze: fraction blended towards a grey veil
   /// How the simulator's renderer minifies the tissue texture, not an error of the camera: "trilinear" = MuJoCo's
-  /// own filter (GL_LINEAR_MIPMAP_LINEAR), "bilinear" = bilinear in the nearest mipmap level
-  /// (GL_LINEAR_MIPMAP_NEAREST), which llvmpipe rasterises about a fifth faster, "auto" = bilinear where the
-  /// texture is band-limited enough that the nearest level cannot alias (textureIsBandLimited), else trilinear.
-  /// The servo's MPD between the two renders of a pose is ≈ 0.004 px (SimRender.TheTextureFilterIsInvisibleToTheServo);
-  /// on the unblurred texture of the ideal world the bilinear one aliases, and its reposition-cw, seed 1, then
-  /// loses the view (README §Conditions).
-  std::string texture_filter = "auto";
+  /// own filter (GL_LINEAR_MIPMAP_LINEAR, the default), "bilinear" = bilinear in the nearest mipmap level
+  /// (GL_LINEAR_MIPMAP_NEAREST), which llvmpipe rasterises about a fifth faster. The servo's MPD between the two
+  /// renders of one pose is ≈ 0.004 px (SimRender.TheTextureFilterIsInvisibleToTheServo), but over trials the
+  /// bilinear one is not the same world: 38 of 50 realistic trials (seeds 11–20) converged with it against 50 of 50
+  /// with the trilinear one, and the ideal world's reposition-cw seed 1 loses the view (README §Conditions).
+  std::string texture_filter = "trilinear";
 };
 
-/// The blur (Gaussian σ, texels of the texture as used) from which the texture is band-limited for the
-/// bilinear filter: the nearest mipmap level is sampled at most √2 texels apart (a level of detail below 0.5),
-/// which folds frequencies above 1/(2√2) cycles per texel; a Gaussian of σ texels keeps exp(−2π²σ²/8) of them:
-/// 0.6 % at 1.5 texels (the realistic world's 1.6: 0.2 %), 8.5 % at 1 texel, all of them unblurred.
-inline constexpr double kBandLimitedTextureBlurTexels = 1.5;
-
-/// Whether ImageConditions::texture_filter renders trilinearly, for a texture blurred by @p blur_texels
-/// (σ in texels of the texture as used: texture_blur_px × its size / 1024).
-inline bool trilinearTextureFilter(const ImageConditions& image, double blur_texels) {
-  if (image.texture_filter == "trilinear") return true;
-  if (image.texture_filter == "bilinear") return false;
-  return blur_texels < kBandLimitedTextureBlurTexels;  // "auto"
-}
+/// Whether ImageConditions::texture_filter renders trilinearly.
+inline bool trilinearTextureFilter(const ImageConditions& image) { return image.texture_filter != "bilinear"; }
 
 struct Conditions {
   std::string name = "realistic";
