@@ -3,11 +3,11 @@
 // Goal (issue 5): render + optics ≤ 10 ms per frame. Camera 30 Hz, control 200 Hz, physics 1 kHz.
 // Issue 12: the realistic conditions (highlights, motion blur, AE, JPEG, the FRI arm with its sensors and
 // the wall's external torque) against the ideal world in the same run: second argument 1 vs 0.
-#include <cstdlib>
 #include <pivot/sim/simulation.hpp>
 
 #include <benchmark/benchmark.h>
 
+#include <cstdlib>
 #include <ctime>
 
 namespace {
@@ -63,8 +63,8 @@ BENCHMARK(BM_EndoscopeRenderPlusOptics)
 /// scale range(0) / 100 (Options::render_scale: the ideal render's focal length relative to the raw frame's;
 /// lower renders fewer pixels and softens the image) in the realistic world (range(1) = 1) or the ideal one;
 /// range(2): the texture filter (ImageConditions::texture_filter): 0 = MuJoCo's trilinear (the default),
-/// 1 = bilinear in the nearest mipmap level; range(3) = 1: the render shades only what the frame reads (Options::cull_outside_field_stop, the
-/// default), 0: all of it. PIVOT_BENCH_SET=section.field=value changes
+/// 1 = bilinear in the nearest mipmap level; range(3) = 1: the render shades only what the frame reads
+/// (Options::cull_outside_field_stop, the default), 0: all of it. PIVOT_BENCH_SET=section.field=value changes
 /// one condition (e.g. image.specular=0), as `--set` does for `pivot scenario`.
 void BM_EndoscopeFrameStages(benchmark::State& state) {
   pivot::sim::Options o;

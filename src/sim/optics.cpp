@@ -70,6 +70,8 @@ Optics::Optics(const OpticsConfig& config) : config_(config) {
 
   cv::Mat map_x(H, W, CV_32F, cv::Scalar(-10.0f)), map_y(H, W, CV_32F, cv::Scalar(-10.0f));
   gain_.assign(rays.size(), 0);
+  // The footprint: the render pixels the remap reads (its four bilinear taps) for raw pixels with a gain.
+  footprint_ = cv::Mat::zeros(render_size_, CV_8U);
   for (int v = 0; v < H; ++v)
     for (int u = 0; u < W; ++u) {
       const std::size_t i = static_cast<std::size_t>(v) * static_cast<std::size_t>(W) + static_cast<std::size_t>(u);
@@ -84,18 +86,12 @@ Optics::Optics(const OpticsConfig& config) : config_(config) {
       const double t = std::min(1.0, rho / cam.fov_radius_px);
       const double vignette = 1.0 - config.vignetting * std::pow(t, 2.5);
       gain_[i] = static_cast<std::uint16_t>(std::lround(256.0 * edge * std::max(0.0, vignette)));
+      if (gain_[i] == 0) continue;
+      const int c0 = static_cast<int>(std::floor(col)), r0 = static_cast<int>(std::floor(row_top_down));
+      for (int r = std::max(0, r0); r <= std::min(side - 1, r0 + 1); ++r)
+        for (int c = std::max(0, c0); c <= std::min(side - 1, c0 + 1); ++c) footprint_.at<std::uint8_t>(r, c) = 1;
     }
   cv::convertMaps(map_x, map_y, map1_, map2_, CV_16SC2);
-
-  // The footprint: the render pixels the remap reads (its four bilinear taps) for raw pixels with a gain.
-  footprint_ = cv::Mat::zeros(render_size_, CV_8U);
-  for (std::size_t i = 0; i < rays.size(); ++i) {
-    if (gain_[i] == 0) continue;
-    const int col = static_cast<int>(std::floor(render_focal_ * rays[i].x + 0.5 * side - 0.5));
-    const int row = static_cast<int>(std::floor(render_focal_ * rays[i].y + 0.5 * side - 0.5));
-    for (int r = std::max(0, row); r <= std::min(side - 1, row + 1); ++r)
-      for (int c = std::max(0, col); c <= std::min(side - 1, col + 1); ++c) footprint_.at<std::uint8_t>(r, c) = 1;
-  }
 
   // Noise pool: one frame plus a margin; each frame reads it from a seeded offset.
   const std::size_t frame_values = rays.size() * 3;

@@ -444,9 +444,6 @@ struct Simulation::Impl {
     }
   }
 
-  /// The tissue texture's blur, σ in texels of the texture as used (ImageConditions::texture_blur_px is per 1024).
-  double textureBlurTexels() const { return cond.image.texture_blur_px * options.texture_size_px / 1024.0; }
-
   void loadTexture() {
     const int size = options.texture_size_px;
     const std::string& path = cond.image.texture_path.empty() ? options.texture_path : cond.image.texture_path;
@@ -459,7 +456,7 @@ struct Simulation::Impl {
     }
     // Real tissue has fewer, softer features than the procedural texture (README §Conditions, tissue texture).
     if (cond.image.texture_blur_px > 0.0) {
-      cv::GaussianBlur(texture, texture, cv::Size(), textureBlurTexels());
+      cv::GaussianBlur(texture, texture, cv::Size(), cond.image.texture_blur_px * size / 1024.0);
     }
     const int id = mj_name2id(m, mjOBJ_TEXTURE, "tissue");
     if (id < 0 || m->tex_width[id] != size || m->tex_height[id] != size) throw SimError("tissue texture slot missing");
