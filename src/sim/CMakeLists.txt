@@ -9,6 +9,7 @@ add_library(pivot_sim
   conditions.cpp
   scene.cpp
   optics.cpp
+  smoothing.cpp
   texture.cpp
   gl_context.cpp
   sim_backend.cpp)

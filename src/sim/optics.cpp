@@ -243,11 +243,16 @@ void Optics::applyWithEffects(const cv::Mat& warped, const cv::Mat& highlight, s
   }
 }
 
+cv::Mat Optics::renderFootprintMask(double margin_px) const {
+  cv::Mat outside = footprint_ == 0, distance;
+  cv::distanceTransform(outside, distance, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+  return distance <= margin_px;
+}
+
 std::vector<cv::Point2d> Optics::renderFootprint(double margin_px, int vertices) const {
   if (vertices < 8) throw SimError("renderFootprint: at least 8 vertices");
   // The grown region: every pixel within margin_px of the footprint.
-  cv::Mat outside = footprint_ == 0, distance;
-  cv::distanceTransform(outside, distance, cv::DIST_L2, cv::DIST_MASK_PRECISE);
+  const cv::Mat grown = renderFootprintMask(margin_px);
   double sx = 0.0, sy = 0.0, n = 0.0;
   for (int r = 0; r < footprint_.rows; ++r)
     for (int c = 0; c < footprint_.cols; ++c)
@@ -259,9 +264,9 @@ std::vector<cv::Point2d> Optics::renderFootprint(double margin_px, int vertices)
   const double bin_angle = 2.0 * std::numbers::pi / bins;
   std::vector<double> reach(static_cast<std::size_t>(bins), 0.0);
   const double half_diagonal = 0.5 * std::numbers::sqrt2;
-  for (int r = 0; r < distance.rows; ++r)
-    for (int c = 0; c < distance.cols; ++c) {
-      if (distance.at<float>(r, c) > margin_px) continue;
+  for (int r = 0; r < grown.rows; ++r)
+    for (int c = 0; c < grown.cols; ++c) {
+      if (!grown.at<std::uint8_t>(r, c)) continue;
       const double dx = c - centre.x, dy = r - centre.y, rho = std::hypot(dx, dy);
       const double a = std::atan2(dy, dx);
       const double spread = rho > half_diagonal ? std::asin(half_diagonal / rho) : std::numbers::pi;

@@ -55,6 +55,9 @@ class Optics {
   /// the field of view's centre, as normalised ray coordinates (x right, y down, z = 1). Every render pixel
   /// the grown region contains lies inside the polygon. The renderer need not shade what lies outside it.
   std::vector<cv::Point2d> renderFootprint(double margin_px, int vertices = 128) const;
+  /// The same grown region as a mask of the render (CV_8U, rows top-down, 255 inside): the pixels within
+  /// @p margin_px of the part a frame reads. renderFootprint(margin_px) encloses every one of them.
+  cv::Mat renderFootprintMask(double margin_px) const;
 
  private:
   void applyWithEffects(const cv::Mat& warped, const cv::Mat& highlight, std::uint64_t frame_index, cv::Mat& out,

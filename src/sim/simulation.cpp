@@ -3,6 +3,7 @@
 #include "gl_context.hpp"
 #include "optics.hpp"
 #include "scene.hpp"
+#include "smoothing.hpp"
 
 #include <pivot/robot/endoscope.hpp>
 #include <pivot/robot/kinematics.hpp>
@@ -19,6 +20,7 @@
 #include <deque>
 #include <condition_variable>
 #include <exception>
+#include <limits>
 #include <mutex>
 #include <numbers>
 #include <random>
@@ -89,11 +91,9 @@ const Eigen::Matrix3d kMujocoToOptical = Eigen::Vector3d(1, -1, -1).asDiagonal()
 // The highlights (Impl::highlights) work at a quarter of the render's resolution and smooth the depth there.
 constexpr int kHighlightReduce = 4;
 constexpr double kHighlightDepthSigma = 1.5;  // small pixels
-/// How far (render pixels) a render pixel's depth or colour reaches into the highlights of others: the
-/// linear upsampling reads ±1 small pixel, the normals' differences ±1, the Gaussian's kernel (OpenCV's
-/// size for float images, 2·round(4σ) + 1) ±round(4σ), and each small pixel averages a 4 × 4 block.
-constexpr double kHighlightReachPx =
-    kHighlightReduce * (1 + 1 + static_cast<int>(4 * kHighlightDepthSigma + 0.5) + 1) + kHighlightReduce;
+/// The render pixels a frame reads, grown by this (render pixels): what the field-stop mask leaves shaded, and
+/// all the highlights read (they weight every render pixel by whether it lies there).
+constexpr double kFootprintMarginPx = 1.0;
 
 }  // namespace
 
@@ -134,6 +134,11 @@ struct Simulation::Impl {
   std::vector<int> room_lights;
   int scope_light = -1;
   int field_stop_mask_geom = -1;  // -1: no mask (Options::cull_outside_field_stop false)
+  /// The highlights' weights (with highlights only): 1 on the render pixels inside the footprint grown by
+  /// kFootprintMarginPx, 0 elsewhere (rows bottom-up, CV_32F); its area average at the highlights' resolution;
+  /// and that smoothed as the depth is. Fixed by the optics.
+  cv::Mat highlight_weight, highlight_weight_small;
+  detail::EdgeAwareSmoother highlight_smoother;  ///< the depth's smoothing, with highlight_weight_small
   int shaft_body = -1, optical_body = -1;
 
   // GL, created on the first render.
@@ -350,10 +355,9 @@ struct Simulation::Impl {
     spec.overview_width = options.overview_width_px;
     spec.overview_height = options.overview_height_px;
     if (options.cull_outside_field_stop) {
-      // The render's pixels no frame reads: outside the optics' footprint grown by what the highlights reach
-      // (when there are highlights), and by one pixel more.
-      const double margin_px = (cond.image.specular > 0.0 ? kHighlightReachPx : 0.0) + 1.0;
-      for (const cv::Point2d& ray : optics.renderFootprint(margin_px)) spec.field_stop_mask_hole.emplace_back(ray.x, ray.y);
+      // The render's pixels no frame reads: outside the optics' footprint grown by a pixel. The highlights read
+      // only inside it too (highlight_weight).
+      for (const cv::Point2d& ray : optics.renderFootprint(kFootprintMarginPx)) spec.field_stop_mask_hole.emplace_back(ray.x, ray.y);
       // Beyond the render's corners: its half side over the focal length, times √2, with room.
       spec.field_stop_mask_outer = 1.5 * std::numbers::sqrt2 * 0.5 * optics.renderSize().width / optics.renderFocalPx();
     }
@@ -364,6 +368,13 @@ struct Simulation::Impl {
       };
     }
     mjcf = detail::buildMjcf(spec, layout);
+    if (cond.image.specular > 0.0) {
+      cv::Mat inside;
+      cv::flip(optics.renderFootprintMask(kFootprintMarginPx), inside, 0);
+      inside.convertTo(highlight_weight, CV_32F, 1.0 / 255.0);
+      cv::resize(highlight_weight, highlight_weight_small, highlight_weight.size() / kHighlightReduce, 0, 0, cv::INTER_AREA);
+      highlight_smoother = detail::EdgeAwareSmoother(highlight_weight_small, kHighlightDepthSigma);
+    }
 
     loadMujoco();
     loadTexture();
@@ -962,24 +973,61 @@ struct Simulation::Impl {
     const ImageConditions& ic = cond.image;
     const double extent = m->stat.extent;
     const float zn = static_cast<float>(m->vis.map.znear * extent), zf = static_cast<float>(m->vis.map.zfar * extent);
-    // At a quarter of the render's resolution: normals of the smooth surface, not of the mesh facets.
+    // At a quarter of the render's resolution: normals of the smooth surface, not of the mesh facets. Only the
+    // render pixels inside the (grown) footprint are read, each with weight highlight_weight: a small pixel is
+    // the weighted mean of its block and the smoothing uses the weights it met (EdgeAwareSmoother), so what
+    // lies beyond the footprint (the field-stop mask, or whatever else was rendered there) changes nothing.
+    // Inside, away from its edge, the values are those of plain area averages and a plain Gaussian.
     constexpr int kReduce = kHighlightReduce;
+    constexpr float kNoData = std::numeric_limits<float>::infinity();
+    constexpr float kWhole = 1.0f - 1e-6f;
+    const cv::Mat& weight = highlight_weight_small;
     cv::Mat small;
-    cv::resize(depth_buffer, small, depth_buffer.size() / kReduce, 0, 0, cv::INTER_AREA);
+    cv::multiply(depth_buffer, highlight_weight, small);
+    cv::resize(small, small, weight.size(), 0, 0, cv::INTER_AREA);
     cv::Mat z(small.size(), CV_32F);
     for (int r = 0; r < z.rows; ++r) {
       const float* d_row = small.ptr<float>(r);
+      const float* w_row = weight.ptr<float>(r);
       float* z_row = z.ptr<float>(r);
-      for (int c = 0; c < z.cols; ++c) z_row[c] = zn * zf / (zf - d_row[c] * (zf - zn));
+      for (int c = 0; c < z.cols; ++c) {
+        // A block wholly inside (weight 1, up to the area average's rounding) as it is; partial ones their mean.
+        const float w = w_row[c];
+        const float d = w >= kWhole ? d_row[c] : d_row[c] / w;
+        z_row[c] = w >= kWhole ? zn * zf / (zf - d * (zf - zn)) : w > 0.0f ? w * (zn * zf / (zf - d * (zf - zn))) : 0.0f;
+      }
     }
-    cv::GaussianBlur(z, z, cv::Size(), kHighlightDepthSigma);
+    // Near the footprint's edge the smoothing sees the surface on one side only: a plane fitted with the same
+    // weights gives the smoothed depth there (a weighted mean would be biased where the surface slopes).
+    highlight_smoother.apply(z, kNoData);
     // Wet mucosa is not smooth: its relief follows the tissue's pattern. The rendered shading's gradient
     // tilts the normals (by up to ~kRelief rad per full-scale step), giving the many small highlights
-    // of real tissue, attached to it.
+    // of real tissue, attached to it. Small pixels without any weight take the depth-smoothing's normalised
+    // mean of the grey levels around them (the gradient then does not jump at the footprint's edge).
     constexpr float kRelief = 3.0f;
-    cv::Mat grey, gx, gy;
+    cv::Mat grey, grey_smooth, gx, gy;
     cv::cvtColor(rgb_bottom_up, grey, cv::COLOR_RGB2GRAY);
-    cv::resize(grey, grey, small.size(), 0, 0, cv::INTER_AREA);
+    grey.convertTo(grey, CV_32F);
+    cv::multiply(grey, highlight_weight, grey);
+    cv::resize(grey, grey, weight.size(), 0, 0, cv::INTER_AREA);  // Σ w g per block
+    cv::GaussianBlur(grey, grey_smooth, cv::Size(), kHighlightDepthSigma);
+    for (int r = 0; r < grey.rows; ++r) {
+      const float* w_row = weight.ptr<float>(r);
+      const float* s_row = highlight_smoother.smoothedWeight().ptr<float>(r);
+      const float* smooth_row = grey_smooth.ptr<float>(r);
+      float* g_row = grey.ptr<float>(r);
+      for (int c = 0; c < grey.cols; ++c) {
+        // Whole blocks rounded to a grey level, as an 8-bit image's area average is.
+        const float w = w_row[c];
+        if (w >= kWhole) {
+          g_row[c] = static_cast<float>(cvRound(g_row[c]));
+        } else if (w > 0.0f) {
+          g_row[c] /= w;
+        } else {
+          g_row[c] = s_row[c] > detail::EdgeAwareSmoother::kMinWeight ? smooth_row[c] / s_row[c] : 0.0f;
+        }
+      }
+    }
     cv::Sobel(grey, gx, CV_32F, 1, 0, 3, kRelief / (8.0 * 255.0));
     cv::Sobel(grey, gy, CV_32F, 0, 1, 3, kRelief / (8.0 * 255.0));
     const float f = static_cast<float>(optics.renderFocalPx()) / kReduce;
@@ -998,7 +1046,8 @@ struct Simulation::Impl {
       const float y = (static_cast<float>(r) - centre) / f;  // rows bottom-up: a y-up camera frame
       for (int c = 1; c + 1 < z.cols; ++c) {
         const float depth = row[c];
-        if (!(depth < 0.5f * zf)) continue;
+        if (!(depth < 0.5f * zf)) continue;  // the background, or no data (kNoData)
+        if (row[c + 1] == kNoData || row[c - 1] == kNoData || above[c] == kNoData || below[c] == kNoData) continue;
         const float x = (static_cast<float>(c) - centre) / f;
         const float zu = 0.5f * (row[c + 1] - row[c - 1]), zv = 0.5f * (above[c] - below[c]);
         // P = z (x, y, 1); P_u = z_u (x, y, 1) + z (1/f, 0, 0); P_v = z_v (x, y, 1) + z (0, 1/f, 0).
