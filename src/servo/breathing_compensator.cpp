@@ -13,10 +13,11 @@ BreathingCompensator::BreathingCompensator(const BreathingCompensationParams& pa
       !std::isfinite(params.min_fit_periods) || !(params.max_correction > 0) || !std::isfinite(params.memory_s) ||
       !std::isfinite(params.max_correction) || !(params.settle_periods >= 0) || !std::isfinite(params.settle_periods) ||
       !(params.gate_fraction > 0 && params.gate_fraction <= 1) || !(params.gate_timeout_periods >= 0) ||
-      !std::isfinite(params.gate_timeout_periods) || !(params.mpd_final_px > 0) || !std::isfinite(params.mpd_final_px)) {
+      !std::isfinite(params.gate_timeout_periods) || !(params.mpd_final_px > 0) || !std::isfinite(params.mpd_final_px) ||
+      !(params.gate_integral_gain >= 0 && params.gate_integral_gain <= 1)) {
     throw std::invalid_argument(
         "invalid breathing compensation parameters: harmonics 1…3, memory_s > 0, min_fit_periods ≥ 0, "
-        "settle_periods ≥ 0, gate_fraction in (0, 1], gate_timeout_periods ≥ 0, max_correction > 0, mpd_final_px > 0");
+        "settle_periods ≥ 0, gate_fraction in (0, 1], gate_timeout_periods ≥ 0, max_correction > 0, mpd_final_px > 0, gate_integral_gain in [0, 1]");
   }
   n_ = 2 + 2 * params.harmonics;
   A_.setZero(n_, n_);

@@ -178,6 +178,15 @@ struct ServoSession::Impl {
   bool compensating = false;  ///< the last frame's error was compensated
   double final_threshold_px = 0.0;  ///< the final convergence threshold applied to the last frame (Feedback)
   double compensating_since = -1.0;  ///< capture time of the first compensated frame of this goal
+  /// The gate's integral (BreathingCompensationParams::gate_integral_gain), added to the servo's input.
+  Vector6d gate_offset = Vector6d::Zero();
+  Vector6d gate_sum = Vector6d::Zero();  ///< the corrected errors of the current passage through the gate
+  int gate_count = 0;
+  void clearGateIntegral() {
+    gate_offset.setZero();
+    gate_sum.setZero();
+    gate_count = 0;
+  }
   robot::KinematicsData kin;
   robot::LinkId link_i, link_optical;
 
@@ -270,6 +279,7 @@ struct ServoSession::Impl {
     compensator.reset();
     compensating = false;
     compensating_since = -1.0;
+    clearGateIntegral();
     reset_task_pending = true;
     clearConfirm();
     if (s != SessionState::Manual) manual_twist.setZero();
@@ -575,9 +585,23 @@ void ServoSession::applyAnalysis(const FrameAnalysis& a) {
       settled = s.compensating && periods_compensated >= bc.settle_periods;
       gate_timed_out =
           bc.gate_timeout_periods > 0 && periods_compensated >= bc.settle_periods + bc.gate_timeout_periods;
-      gated_out = settled && !gate_timed_out && !s.compensator.inGate(*phase, *view.breathing_phase_rad);
+      const bool in_gate = s.compensator.inGate(*phase, *view.breathing_phase_rad);
+      gated_out = settled && !gate_timed_out && !in_gate;
+      if (settled && bc.gate_integral_gain > 0) {
+        if (in_gate) {  // one more frame of this passage through the gate
+          s.gate_sum += e;
+          ++s.gate_count;
+        } else if (s.gate_count > 0) {  // the passage is over: its mean corrected error into the offset
+          s.gate_offset = (s.gate_offset + bc.gate_integral_gain * s.gate_sum / s.gate_count)
+                              .cwiseMax(-bc.max_correction)
+                              .cwiseMin(bc.max_correction);
+          s.gate_sum.setZero();
+          s.gate_count = 0;
+        }
+      }
     }
   }
+  if (last && s.compensating) e += s.gate_offset;
   s.filter.push(e);
 
   if (!last) {
@@ -588,6 +612,7 @@ void ServoSession::applyAnalysis(const FrameAnalysis& a) {
       s.filter.clear();
       s.compensator.reset();
       s.compensating_since = -1.0;
+      s.clearGateIntegral();
       s.reset_task_pending = true;
       s.clearConfirm();
     }

@@ -83,6 +83,7 @@ std::vector<ParamField> fields(SessionParams& p, EnumNames& names) {
       {"breathing_compensation", "gate_fraction", &b.gate_fraction, 0.01, 1},
       {"breathing_compensation", "gate_timeout_periods", &b.gate_timeout_periods, 0, 100},
       {"breathing_compensation", "max_correction", &b.max_correction, 1e-3, 1},
+      {"breathing_compensation", "gate_integral_gain", &b.gate_integral_gain, 0, 1},
       {"breathing_compensation", "mpd_final_px", &b.mpd_final_px, 0.1, 50},
       // The image pipeline (docs/method.md §pipeline). The working image's size is not configurable: the servo's
       // thresholds are in its pixels.

@@ -634,6 +634,48 @@ TEST(ServoSessionBreathing, TheGateNeedsTheStricterThreshold) {
   EXPECT_DOUBLE_EQ(stricter.r.session.feedback().mpd_final_px, 1.2);
 }
 
+// The gate's integral (BreathingCompensationParams::gate_integral_gain): the view is 1.25 px off across the
+// breathing's image motion and the synthetic image does not follow the arm, so the camera's error in the gate stays
+// e₀. Each passage through the gate, once settled, adds gain × e₀ to the servo's input; the offset is bounded by
+// max_correction; off (the default), nothing is added.
+TEST(ServoSessionBreathing, TheGateIntegralAddsEachPassagesMeanErrorToTheServosInput) {
+  const auto filtered_error_at = [](double gain, double max_correction, double periods_after_settling) {
+    SessionParams p = compensated(true);
+    p.breathing_compensation.gate_integral_gain = gain;
+    p.breathing_compensation.max_correction = max_correction;
+    p.breathing_compensation.gate_timeout_periods = 0;  // the gate only: no fallback to end the servo
+    BreathingRig rig(p);
+    rig.offset_x_px = 1.25;
+    rig.captureAndExecute();
+    const BreathingCompensationParams& bc = rig.r.session.params().breathing_compensation;
+    const double t_end =
+        rig.r.t + (bc.min_fit_periods + bc.settle_periods + periods_after_settling) * BreathingRig::kPeriod;
+    EXPECT_LT(rig.servo(t_end).first, 0.0) << "1.25 px never passes 1.0 px in the gate";
+    return rig.r.session.feedback().task_error;
+  };
+  EXPECT_EQ(SessionParams{}.breathing_compensation.gate_integral_gain, 0.0);
+  const Vector6d e0 = filtered_error_at(0.0, 0.1, 3.5);
+  ASSERT_GT(std::abs(e0(0)), 1e-3) << e0.transpose();
+  // Off: the filtered error is the same a breath later.
+  EXPECT_NEAR(filtered_error_at(0.0, 0.1, 4.5)(0), e0(0), 0.05 * std::abs(e0(0)));
+  // On: a whole number of passages, each adding gain × e₀ (3 or 4 of them in 3.5 periods after settling).
+  const double gain = 0.5;
+  const double passages = (filtered_error_at(gain, 0.1, 3.5)(0) - e0(0)) / (gain * e0(0));
+  EXPECT_NEAR(passages, std::round(passages), 0.1) << passages;
+  EXPECT_GE(std::round(passages), 3.0);
+  EXPECT_LE(std::round(passages), 4.0);
+  // Bounded: the offset stops at max_correction (the correction itself is ≈ 0 across the breathing's motion).
+  const double bound = 0.5 * std::abs(e0(0));
+  const double bounded = filtered_error_at(1.0, bound, 6.5)(0) - e0(0);
+  EXPECT_NEAR(std::abs(bounded), bound, 0.05 * bound);
+  // Bad input.
+  BreathingCompensationParams bad;
+  bad.gate_integral_gain = -0.1;
+  EXPECT_THROW(BreathingCompensator{bad}, std::invalid_argument);
+  bad.gate_integral_gain = 1.5;
+  EXPECT_THROW(BreathingCompensator{bad}, std::invalid_argument);
+}
+
 TEST(ServoSessionBreathing, WithoutAVentilatorSignalTheServoIsThePapers) {
   // The signal stops after the capture: two periods later it is stale, the phase unknown, and the session
   // converges as the paper's servo does on a still image.

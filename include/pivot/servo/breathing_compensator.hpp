@@ -44,6 +44,13 @@ struct BreathingCompensationParams {
   /// Bound on each component of the correction (task-error units): a fit gone wrong cannot steer far.
   /// The organs' 2 mm seen from 5 cm give ≈ 0.04 in e_v.
   double max_correction = 0.1;
+  /// Integral action on the gate's frames, per breath: once settled, at the end of each passage through the
+  /// gate this times the passage's mean corrected error is added to an offset that the servo's input carries
+  /// from then on (each component bounded by max_correction). Near the capture's phase the corrected error is
+  /// the camera's own (the correction is ≈ 0 there, whatever the fit's error), so the offset drives it to zero
+  /// where the fit's error would otherwise shift the servo's equilibrium (docs/method.md
+  /// §respiratory-compensation). 0 = off.
+  double gate_integral_gain = 0.0;
   /// Final convergence threshold on the servo's MPD on the gate's frames (px; the stricter of this and
   /// SessionParams::mpd_final_px counts; after gate_timeout_periods the session's, the paper's). The paper's 1.5 px
   /// is where a servo that chases the breathing can stop; with the breathing removed and convergence judged at the
@@ -56,8 +63,8 @@ class BreathingCompensator {
   using Vector6d = Eigen::Matrix<double, 6, 1>;
   static constexpr int kMaxRegressors = 8;  ///< 2 + 2 × 3 harmonics
   /// @throws std::invalid_argument for harmonics outside 1…3, memory_s ≤ 0, min_fit_periods < 0,
-  ///         settle_periods < 0, gate_fraction outside (0, 1], gate_timeout_periods < 0, max_correction ≤ 0 or
-  ///         mpd_final_px ≤ 0 (checked also when disabled).
+  ///         settle_periods < 0, gate_fraction outside (0, 1], gate_timeout_periods < 0, max_correction ≤ 0,
+  ///         mpd_final_px ≤ 0 or gate_integral_gain outside [0, 1] (checked also when disabled).
   explicit BreathingCompensator(const BreathingCompensationParams& params = {});
 
   /// Forgets everything (a new goal or vertex).
