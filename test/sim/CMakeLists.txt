@@ -14,5 +14,6 @@ pivot_add_test(NAME test_sim_effects SOURCES test_sim_effects.cpp LIBS pivot::si
 pivot_add_test(NAME test_sim_trocar_following SOURCES test_sim_trocar_following.cpp
   LIBS pivot::sim pivot::control pivot::robot LABELS integration)
 # The highlights' depth smoothing inside the footprint (an internal header of the simulator): unit.
+find_package(OpenCV REQUIRED COMPONENTS core imgproc)
 pivot_add_test(NAME test_sim_smoothing SOURCES test_sim_smoothing.cpp LIBS pivot::sim opencv_imgproc)
 target_include_directories(test_sim_smoothing PRIVATE ${PROJECT_SOURCE_DIR}/src/sim)
