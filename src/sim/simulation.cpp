@@ -980,7 +980,7 @@ struct Simulation::Impl {
     // Inside, away from its edge, the values are those of plain area averages and a plain Gaussian.
     constexpr int kReduce = kHighlightReduce;
     constexpr float kNoData = std::numeric_limits<float>::infinity();
-    constexpr float kWhole = 1.0f - 1e-6f;
+    constexpr float kWhole = detail::EdgeAwareSmoother::kWhole;
     const cv::Mat& weight = highlight_weight_small;
     cv::Mat small;
     cv::multiply(depth_buffer, highlight_weight, small);
@@ -991,10 +991,16 @@ struct Simulation::Impl {
       const float* w_row = weight.ptr<float>(r);
       float* z_row = z.ptr<float>(r);
       for (int c = 0; c < z.cols; ++c) {
-        // A block wholly inside (weight 1, up to the area average's rounding) as it is; partial ones their mean.
+        // Metric depth times the weight: a whole block's as it is, a partial one's from its inside pixels' mean.
         const float w = w_row[c];
-        const float d = w >= kWhole ? d_row[c] : d_row[c] / w;
-        z_row[c] = w >= kWhole ? zn * zf / (zf - d * (zf - zn)) : w > 0.0f ? w * (zn * zf / (zf - d * (zf - zn))) : 0.0f;
+        const auto metric = [&](float d) { return zn * zf / (zf - d * (zf - zn)); };
+        if (w >= kWhole) {
+          z_row[c] = metric(d_row[c]);
+        } else if (w > 0.0f) {
+          z_row[c] = w * metric(d_row[c] / w);
+        } else {
+          z_row[c] = 0.0f;
+        }
       }
     }
     // Near the footprint's edge the smoothing sees the surface on one side only: a plane fitted with the same

@@ -11,11 +11,6 @@
 
 namespace pivot::sim::detail {
 
-namespace {
-// G∗w within this of 1: the whole kernel on weight 1 (up to the smoothing's rounding).
-constexpr float kWhole = 1.0f - 1e-6f;
-}  // namespace
-
 EdgeAwareSmoother::EdgeAwareSmoother(const cv::Mat& weight, double sigma) : sigma_(sigma) {
   if (weight.type() != CV_32F) throw std::invalid_argument("EdgeAwareSmoother: the weights must be CV_32F");
   if (!(sigma > 0.0)) throw std::invalid_argument("EdgeAwareSmoother: sigma must be positive");
