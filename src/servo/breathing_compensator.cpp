@@ -14,10 +14,12 @@ BreathingCompensator::BreathingCompensator(const BreathingCompensationParams& pa
       !std::isfinite(params.max_correction) || !(params.settle_periods >= 0) || !std::isfinite(params.settle_periods) ||
       !(params.gate_fraction > 0 && params.gate_fraction <= 1) || !(params.gate_timeout_periods >= 0) ||
       !std::isfinite(params.gate_timeout_periods) || !(params.mpd_final_px > 0) || !std::isfinite(params.mpd_final_px) ||
-      !(params.gate_integral_gain >= 0 && params.gate_integral_gain <= 1)) {
+      !(params.gate_integral_gain >= 0 && params.gate_integral_gain <= 1) || !(params.robust_scale >= 0) ||
+      !std::isfinite(params.robust_scale)) {
     throw std::invalid_argument(
         "invalid breathing compensation parameters: harmonics 1…3, memory_s > 0, min_fit_periods ≥ 0, "
-        "settle_periods ≥ 0, gate_fraction in (0, 1], gate_timeout_periods ≥ 0, max_correction > 0, mpd_final_px > 0, gate_integral_gain in [0, 1]");
+        "settle_periods ≥ 0, gate_fraction in (0, 1], gate_timeout_periods ≥ 0, max_correction > 0, mpd_final_px > 0, gate_integral_gain in [0, 1], "
+        "robust_scale ≥ 0");
   }
   n_ = 2 + 2 * params.harmonics;
   A_.setZero(n_, n_);
@@ -53,8 +55,13 @@ void BreathingCompensator::add(double time_s, double phase_rad, double period_s,
   last_t_ = time_s;
   Regressor x;
   regressorAt((time_s - t0_) / period_s, phase_rad, x);
-  A_ = forget * A_ + x * x.transpose();
-  B_ = forget * B_ + x * e.transpose();
+  double w = 1.0;  // Cauchy weight (BreathingCompensationParams::robust_scale)
+  if (params_.robust_scale > 0) {
+    const double r = e.cwiseAbs().maxCoeff() / params_.robust_scale;
+    w = 1.0 / (1.0 + r * r);
+  }
+  A_ = forget * A_ + w * x * x.transpose();
+  B_ = forget * B_ + w * x * e.transpose();
   ++samples_;
   ready_ = false;
   if (time_s - t0_ >= params_.min_fit_periods * period_s && samples_ >= 2 * n_) solve();

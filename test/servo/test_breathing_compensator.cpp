@@ -5,10 +5,12 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstdio>
 #include <limits>
 #include <numbers>
 #include <random>
 #include <stdexcept>
+#include <string>
 
 namespace pivot::servo {
 namespace {
@@ -70,6 +72,44 @@ TEST(BreathingCompensator, RemovesThePeriodicPartRelativeToTheCapturePhaseAndKee
   EXPECT_GT(worst_raw, 0.03);  // the breathing dominates the raw error (e_vz ±0.03)
   EXPECT_LT(worst, 0.006) << "the corrected error follows the camera's own error";
   EXPECT_TRUE(c.periodic(phase_view, phase_view).isZero(1e-15)) << "no correction at the capture phase";
+}
+
+// The approach to the view: a camera error that starts at five times the breathing's and decays within a
+// breath, which bias and drift do not describe. Unweighted, it dominates the fit's memory and leaks into the
+// harmonics; with the Cauchy weights (BreathingCompensationParams::robust_scale) the harmonics stay the
+// breathing's (docs/method.md §respiratory-compensation). Noise seed 11.
+TEST(BreathingCompensator, RobustWeightsKeepTheApproachOutOfTheHarmonics) {
+  const Synthetic w;
+  const Vector6d approach = (Vector6d() << 0.15, -0.1, 0.12, 0.05, 0.06, -0.04).finished();
+  auto worst_error = [&](double robust_scale, double approach_scale) {
+    auto camera = [&](double t) -> Vector6d { return approach_scale * approach * std::exp(-t / 1.5) + w.camera(t); };
+    BreathingCompensationParams p;
+    p.robust_scale = robust_scale;
+    BreathingCompensator c(p);
+    std::mt19937 rng(11);
+    std::normal_distribution<double> noise(0.0, 0.001);
+    const double phase_view = 2.1;
+    double worst = 0;
+    for (double t = 0; t < 3 * w.period; t += 1.0 / 15.0) {
+      Vector6d e = camera(t) + w.breathing(w.phase(t)) - w.breathing(phase_view);
+      for (int i = 0; i < 6; ++i) e(i) += noise(rng);
+      c.add(t, w.phase(t), w.period, e);
+      if (t < 1.5 * w.period) continue;  // the approach is over (< 1 % of its start); its frames are still in the memory
+      const Vector6d corrected = e - c.periodic(w.phase(t), phase_view);
+      worst = std::max(worst, (corrected - camera(t)).cwiseAbs().maxCoeff());
+    }
+    return worst;
+  };
+  const double plain = worst_error(0.0, 1.0);
+  const double robust = worst_error(0.03, 1.0);
+  // The weights' price: they also weigh the breathing's own peaks (e_vz ±0.03) less, which biases the fit.
+  const double plain_no_approach = worst_error(0.0, 0.0);
+  const double robust_no_approach = worst_error(0.03, 0.0);
+  std::printf("worst deviation of the corrected error from the camera's: with the approach plain %.4f, robust %.4f; "
+              "without it plain %.4f, robust %.4f\n", plain, robust, plain_no_approach, robust_no_approach);
+  EXPECT_GT(plain, 0.01) << "the approach leaks into the unweighted fit's harmonics";
+  EXPECT_LT(robust, 0.6 * plain);
+  EXPECT_LT(robust_no_approach, 0.006) << "without an approach the weighted fit still removes the breathing";
 }
 
 TEST(BreathingCompensator, ClampsTheCorrectionAndIgnoresBadOrOutOfOrderSamples) {
@@ -144,6 +184,11 @@ TEST(BreathingCompensator, RefusesInvalidParameters) {
   p.mpd_final_px = 0;
   EXPECT_THROW(BreathingCompensator{p}, std::invalid_argument);
   p.mpd_final_px = std::numeric_limits<double>::infinity();
+  EXPECT_THROW(BreathingCompensator{p}, std::invalid_argument);
+  p = {};
+  p.robust_scale = -0.01;
+  EXPECT_THROW(BreathingCompensator{p}, std::invalid_argument);
+  p.robust_scale = std::nan("");
   EXPECT_THROW(BreathingCompensator{p}, std::invalid_argument);
 }
 

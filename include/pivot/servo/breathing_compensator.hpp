@@ -26,6 +26,11 @@ struct BreathingCompensationParams {
   bool enabled = false;
   int harmonics = 2;              ///< K, Fourier harmonics of the ventilator phase (1…3)
   double memory_s = 10.0;         ///< time constant of the fit's exponential forgetting (s)
+  /// Robust weights (task-error units; 0 = off, every frame weight 1): a frame's weight in the fit is
+  /// 1 / (1 + (‖e‖∞ / robust_scale)²) (Cauchy). The approach to the view leaves errors several times the
+  /// breathing's, which the bias and drift do not describe and which would otherwise dominate the fit's
+  /// memory and leak into the harmonics (docs/method.md §respiratory-compensation).
+  double robust_scale = 0.0;
   /// The correction is applied once the fit has seen frames over this many ventilator periods.
   double min_fit_periods = 1.0;
   /// Final convergence is judged only once the correction has been applied for this many periods (the
@@ -64,7 +69,8 @@ class BreathingCompensator {
   static constexpr int kMaxRegressors = 8;  ///< 2 + 2 × 3 harmonics
   /// @throws std::invalid_argument for harmonics outside 1…3, memory_s ≤ 0, min_fit_periods < 0,
   ///         settle_periods < 0, gate_fraction outside (0, 1], gate_timeout_periods < 0, max_correction ≤ 0,
-  ///         mpd_final_px ≤ 0 or gate_integral_gain outside [0, 1] (checked also when disabled).
+  ///         mpd_final_px ≤ 0, gate_integral_gain outside [0, 1] or robust_scale < 0 (checked also when
+  ///         disabled).
   explicit BreathingCompensator(const BreathingCompensationParams& params = {});
 
   /// Forgets everything (a new goal or vertex).
