@@ -986,6 +986,7 @@ struct Simulation::Impl {
     cv::multiply(depth_buffer, highlight_weight, small);
     cv::resize(small, small, weight.size(), 0, 0, cv::INTER_AREA);
     cv::Mat z(small.size(), CV_32F);
+    const auto metric = [zn, zf](float d) { return zn * zf / (zf - d * (zf - zn)); };  // GL depth → metres
     for (int r = 0; r < z.rows; ++r) {
       const float* d_row = small.ptr<float>(r);
       const float* w_row = weight.ptr<float>(r);
@@ -993,7 +994,6 @@ struct Simulation::Impl {
       for (int c = 0; c < z.cols; ++c) {
         // Metric depth times the weight: a whole block's as it is, a partial one's from its inside pixels' mean.
         const float w = w_row[c];
-        const auto metric = [&](float d) { return zn * zf / (zf - d * (zf - zn)); };
         if (w >= kWhole) {
           z_row[c] = metric(d_row[c]);
         } else if (w > 0.0f) {

@@ -10,7 +10,6 @@
 #include <numbers>
 #include <random>
 #include <stdexcept>
-#include <string>
 
 namespace pivot::servo {
 namespace {
@@ -102,7 +101,7 @@ TEST(BreathingCompensator, RobustWeightsKeepTheApproachOutOfTheHarmonics) {
   };
   const double plain = worst_error(0.0, 1.0);
   const double robust = worst_error(0.03, 1.0);
-  // The weights' price: they also weigh the breathing's own peaks (e_vz ±0.03) less, which biases the fit.
+  // The weights also weigh the breathing's own peaks (e_vz ±0.03) less, which could bias its fit: checked without an approach.
   const double plain_no_approach = worst_error(0.0, 0.0);
   const double robust_no_approach = worst_error(0.03, 0.0);
   std::printf("worst deviation of the corrected error from the camera's: with the approach plain %.4f, robust %.4f; "
