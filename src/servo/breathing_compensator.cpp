@@ -15,13 +15,14 @@ BreathingCompensator::BreathingCompensator(const BreathingCompensationParams& pa
       !(params.gate_fraction > 0 && params.gate_fraction <= 1) || !(params.gate_timeout_periods >= 0) ||
       !std::isfinite(params.gate_timeout_periods) || !(params.mpd_final_px > 0) || !std::isfinite(params.mpd_final_px) ||
       !(params.gate_integral_gain >= 0 && params.gate_integral_gain <= 1) || !(params.robust_scale >= 0) ||
-      !std::isfinite(params.robust_scale)) {
+      !std::isfinite(params.robust_scale) || !(params.approach_decay_periods >= 0) ||
+      !std::isfinite(params.approach_decay_periods)) {
     throw std::invalid_argument(
         "invalid breathing compensation parameters: harmonics 1…3, memory_s > 0, min_fit_periods ≥ 0, "
         "settle_periods ≥ 0, gate_fraction in (0, 1], gate_timeout_periods ≥ 0, max_correction > 0, mpd_final_px > 0, gate_integral_gain in [0, 1], "
-        "robust_scale ≥ 0");
+        "robust_scale ≥ 0, approach_decay_periods ≥ 0");
   }
-  n_ = 2 + 2 * params.harmonics;
+  n_ = 2 + 2 * params.harmonics + (params.approach_decay_periods > 0 ? 1 : 0);
   A_.setZero(n_, n_);
   B_.setZero(n_, 6);
   theta_.setZero(n_, 6);
@@ -43,6 +44,7 @@ void BreathingCompensator::regressorAt(double tau, double phase_rad, Regressor& 
     out(2 * k) = std::cos(k * phase_rad);
     out(2 * k + 1) = std::sin(k * phase_rad);
   }
+  if (params_.approach_decay_periods > 0) out(2 + 2 * params_.harmonics) = std::exp(-tau / params_.approach_decay_periods);
 }
 
 void BreathingCompensator::add(double time_s, double phase_rad, double period_s, const Vector6d& e) {

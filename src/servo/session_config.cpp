@@ -79,6 +79,7 @@ std::vector<ParamField> fields(SessionParams& p, EnumNames& names) {
       {"breathing_compensation", "harmonics", &b.harmonics, 1, 3},
       {"breathing_compensation", "memory_s", &b.memory_s, 0.1, 600},
       {"breathing_compensation", "robust_scale", &b.robust_scale, 0, 1},
+      {"breathing_compensation", "approach_decay_periods", &b.approach_decay_periods, 0, 100},
       {"breathing_compensation", "min_fit_periods", &b.min_fit_periods, 0, 100},
       {"breathing_compensation", "settle_periods", &b.settle_periods, 0, 100},
       {"breathing_compensation", "gate_fraction", &b.gate_fraction, 0.01, 1},

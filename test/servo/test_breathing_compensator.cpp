@@ -111,6 +111,52 @@ TEST(BreathingCompensator, RobustWeightsKeepTheApproachOutOfTheHarmonics) {
   EXPECT_LT(robust_no_approach, 0.006) << "without an approach the weighted fit still removes the breathing";
 }
 
+// The same approach, described by the approach regressor (BreathingCompensationParams::approach_decay_periods)
+// instead of being weighed down: the fit then has a shape for it and the harmonics keep the breathing's. The
+// approach's time constant here is 0.3 periods; the regressor is run at that, at twice it (the default's
+// mismatch to a real approach is unknown) and with three harmonics (the most regressors there can be). Noise
+// seed 11. A long goal (40 periods) checks that the fit stays conditioned once the term has decayed to nothing.
+TEST(BreathingCompensator, ApproachRegressorKeepsTheApproachOutOfTheHarmonics) {
+  const Synthetic w;
+  const Vector6d approach = (Vector6d() << 0.15, -0.1, 0.12, 0.05, 0.06, -0.04).finished();
+  auto worst_error = [&](double decay_periods, double approach_scale, int harmonics, double periods) {
+    auto camera = [&](double t) -> Vector6d { return approach_scale * approach * std::exp(-t / 1.5) + w.camera(t); };
+    BreathingCompensationParams p;
+    p.approach_decay_periods = decay_periods;
+    p.harmonics = harmonics;
+    BreathingCompensator c(p);
+    std::mt19937 rng(11);
+    std::normal_distribution<double> noise(0.0, 0.001);
+    const double phase_view = 2.1;
+    double worst = 0;
+    for (double t = 0; t < periods * w.period; t += 1.0 / 15.0) {
+      Vector6d e = camera(t) + w.breathing(w.phase(t)) - w.breathing(phase_view);
+      for (int i = 0; i < 6; ++i) e(i) += noise(rng);
+      c.add(t, w.phase(t), w.period, e);
+      if (t < 1.5 * w.period) continue;
+      EXPECT_TRUE(c.ready()) << "t = " << t;
+      const Vector6d corrected = e - c.periodic(w.phase(t), phase_view);
+      worst = std::max(worst, (corrected - camera(t)).cwiseAbs().maxCoeff());
+    }
+    return worst;
+  };
+  const double plain = worst_error(0.0, 1.0, 2, 3);
+  const double matched = worst_error(0.3, 1.0, 2, 3);
+  const double mismatched = worst_error(0.6, 1.0, 2, 3);
+  const double three_harmonics = worst_error(0.6, 1.0, 3, 3);
+  const double no_approach = worst_error(0.6, 0.0, 2, 3);
+  const double long_goal = worst_error(0.6, 1.0, 2, 40);
+  std::printf("worst deviation of the corrected error from the camera's: plain %.4f; approach term at 0.3 T %.4f, "
+              "0.6 T %.4f, 0.6 T with 3 harmonics %.4f; no approach %.4f; 40 periods %.4f\n",
+              plain, matched, mismatched, three_harmonics, no_approach, long_goal);
+  EXPECT_GT(plain, 0.01) << "the approach leaks into the plain fit's harmonics";
+  EXPECT_LT(matched, 0.006) << "a term of the approach's own shape takes it out of the harmonics";
+  EXPECT_LT(mismatched, 0.6 * plain);
+  EXPECT_LT(three_harmonics, 0.6 * plain);
+  EXPECT_LT(no_approach, 0.006) << "without an approach the extra term costs the breathing's fit nothing";
+  EXPECT_LT(long_goal, 0.6 * plain) << "the fit stays conditioned and right long after the term has decayed";
+}
+
 TEST(BreathingCompensator, ClampsTheCorrectionAndIgnoresBadOrOutOfOrderSamples) {
   BreathingCompensationParams p;
   p.max_correction = 0.01;
@@ -188,6 +234,11 @@ TEST(BreathingCompensator, RefusesInvalidParameters) {
   p.robust_scale = -0.01;
   EXPECT_THROW(BreathingCompensator{p}, std::invalid_argument);
   p.robust_scale = std::nan("");
+  EXPECT_THROW(BreathingCompensator{p}, std::invalid_argument);
+  p = {};
+  p.approach_decay_periods = -0.5;
+  EXPECT_THROW(BreathingCompensator{p}, std::invalid_argument);
+  p.approach_decay_periods = std::numeric_limits<double>::infinity();
   EXPECT_THROW(BreathingCompensator{p}, std::invalid_argument);
 }
 

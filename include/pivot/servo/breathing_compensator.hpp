@@ -8,9 +8,10 @@
 /// phase φ and zero at the phase φ_v at which the view was captured (the organs were there then). The
 /// compensator fits, per DOF, by exponentially forgotten least squares over the frames of the current goal,
 ///
-///     e(t) ≈ b₀ + b₁ (t − t₀)/T + Σ_{k=1..K} a_k cos kφ(t) + c_k sin kφ(t),
+///     e(t) ≈ b₀ + b₁ (t − t₀)/T [+ b₂ exp(−(t − t₀)/(a T))] + Σ_{k=1..K} a_k cos kφ(t) + c_k sin kφ(t),
 ///
-/// (the bias and drift stand for the camera's slow pose error, the harmonics for the breathing), and
+/// (the bias, drift and optional approach term stand for the camera's own pose error, the harmonics for the
+/// breathing), and
 /// returns the periodic part relative to the view's phase, F(φ) − F(φ_v). The servo subtracts it: it then
 /// steers on the camera's pose error alone and brings the camera to where the view was captured instead of
 /// chasing the organs with the loop's lag.
@@ -31,6 +32,11 @@ struct BreathingCompensationParams {
   /// breathing's, which the bias and drift do not describe and which would otherwise dominate the fit's
   /// memory and leak into the harmonics (docs/method.md §respiratory-compensation).
   double robust_scale = 0.0;
+  /// Approach regressor (ventilator periods; 0 = off): a term exp(−(t − t₀)/(a T)) beside the bias and drift, so
+  /// the fit has a shape for the camera's approach to the view, whose error decays within a breath or two of
+  /// the goal's start and would otherwise leak into the harmonics (docs/method.md §respiratory-compensation).
+  /// It describes the camera's own error: the correction is still the harmonics alone.
+  double approach_decay_periods = 0.0;
   /// The correction is applied once the fit has seen frames over this many ventilator periods.
   double min_fit_periods = 1.0;
   /// Final convergence is judged only once the correction has been applied for this many periods (the
@@ -66,11 +72,11 @@ struct BreathingCompensationParams {
 class BreathingCompensator {
  public:
   using Vector6d = Eigen::Matrix<double, 6, 1>;
-  static constexpr int kMaxRegressors = 8;  ///< 2 + 2 × 3 harmonics
+  static constexpr int kMaxRegressors = 9;  ///< 2 + 2 × 3 harmonics + the approach term
   /// @throws std::invalid_argument for harmonics outside 1…3, memory_s ≤ 0, min_fit_periods < 0,
   ///         settle_periods < 0, gate_fraction outside (0, 1], gate_timeout_periods < 0, max_correction ≤ 0,
-  ///         mpd_final_px ≤ 0, gate_integral_gain outside [0, 1] or robust_scale < 0 (checked also when
-  ///         disabled).
+  ///         mpd_final_px ≤ 0, gate_integral_gain outside [0, 1], robust_scale < 0 or approach_decay_periods < 0
+  ///         (checked also when disabled).
   explicit BreathingCompensator(const BreathingCompensationParams& params = {});
 
   /// Forgets everything (a new goal or vertex).
@@ -96,7 +102,7 @@ class BreathingCompensator {
   Vector6d unclamped(double phase_rad, double phase_ref_rad) const;
 
   BreathingCompensationParams params_;
-  int n_ = 0;  ///< regressors: 2 + 2K
+  int n_ = 0;  ///< regressors: 2 + 2K (+ 1 with the approach term, last)
   Normal A_;
   Coefficients B_;
   Coefficients theta_;
