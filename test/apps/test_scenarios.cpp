@@ -156,13 +156,16 @@ TEST(Scenario, RealisticWorldAnyToAnyTrocarFollowingAndBreathingCompensation) {
     EXPECT_GE(m->tip_deviation_phase_mm, 0.0);  // the breath after convergence passed the view's phase
   }
   // The compensated servo converges later (fit, settling, gate: at least two breaths on the last view) and
-  // closer to the view's pose at its phase of the breath, and also 0.1 s after convergence.
+  // closer to the view's pose at its phase of the breath. 0.1 s after convergence (tip_deviation_mm, tissue
+  // frame) the organs are off their capture-phase position by up to the gate's edge (a fifth of the 2 mm
+  // breathing) plus their motion over the image latency and 0.1 s (≤ 2.5 mm/s × 0.25 s at 12 /min): that
+  // metric is bounded by it, not compared with the plain servo's (docs/method.md §respiratory-compensation).
   EXPECT_TRUE(compensated.breathing_compensation);
   EXPECT_FALSE(following.breathing_compensation);
   EXPECT_GT(compensated.execution_time_s, following.execution_time_s);
   EXPECT_LT(compensated.tip_deviation_phase_mm, 0.5);
   EXPECT_LT(compensated.tip_deviation_phase_mm, 0.5 * following.tip_deviation_phase_mm);
-  EXPECT_LT(compensated.tip_deviation_mm, following.tip_deviation_mm);
+  EXPECT_LT(compensated.tip_deviation_mm, compensated.tip_deviation_phase_mm + 1.0);
   // … and to the compensation's stricter final threshold (BreathingCompensationParams::mpd_final_px, 1.0 px).
   EXPECT_LT(compensated.final_mpd_mean_px, 1.0);
   // With the fixed RCM the model sees almost no deviation while the truth is off by the breathing.

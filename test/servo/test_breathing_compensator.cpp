@@ -83,6 +83,7 @@ TEST(BreathingCompensator, RobustWeightsKeepTheApproachOutOfTheHarmonics) {
   auto worst_error = [&](double robust_scale, double approach_scale) {
     auto camera = [&](double t) -> Vector6d { return approach_scale * approach * std::exp(-t / 1.5) + w.camera(t); };
     BreathingCompensationParams p;
+    p.approach_decay_periods = 0.0;  // the weights alone
     p.robust_scale = robust_scale;
     BreathingCompensator c(p);
     std::mt19937 rng(11);
