@@ -74,37 +74,48 @@ TEST(BreathingCompensator, RemovesThePeriodicPartRelativeToTheCapturePhaseAndKee
 }
 
 // The approach to the view: a camera error that starts at five times the breathing's and decays within a
-// breath, which bias and drift do not describe. Unweighted, it dominates the fit's memory and leaks into the
-// harmonics; with the Cauchy weights (BreathingCompensationParams::robust_scale) the harmonics stay the
-// breathing's (docs/method.md §respiratory-compensation). Noise seed 11.
-TEST(BreathingCompensator, RobustWeightsKeepTheApproachOutOfTheHarmonics) {
+// breath (time constant 1.5 s = 0.3 periods), which bias and drift do not describe, on top of the synthetic
+// world; noise seed 11. Returns the worst deviation of the corrected error from the camera's own error from
+// 1.5 periods on (the approach is then below 1 % of its start, its frames still in the fit's memory) over a
+// goal of @p periods periods; every frame from then on must find the fit ready.
+double worstDeviationAfterAnApproach(const BreathingCompensationParams& p, double approach_scale, double periods = 3) {
   const Synthetic w;
   const Vector6d approach = (Vector6d() << 0.15, -0.1, 0.12, 0.05, 0.06, -0.04).finished();
-  auto worst_error = [&](double robust_scale, double approach_scale) {
-    auto camera = [&](double t) -> Vector6d { return approach_scale * approach * std::exp(-t / 1.5) + w.camera(t); };
-    BreathingCompensationParams p;
-    p.approach_decay_periods = 0.0;  // the weights alone
-    p.robust_scale = robust_scale;
-    BreathingCompensator c(p);
-    std::mt19937 rng(11);
-    std::normal_distribution<double> noise(0.0, 0.001);
-    const double phase_view = 2.1;
-    double worst = 0;
-    for (double t = 0; t < 3 * w.period; t += 1.0 / 15.0) {
-      Vector6d e = camera(t) + w.breathing(w.phase(t)) - w.breathing(phase_view);
-      for (int i = 0; i < 6; ++i) e(i) += noise(rng);
-      c.add(t, w.phase(t), w.period, e);
-      if (t < 1.5 * w.period) continue;  // the approach is over (< 1 % of its start); its frames are still in the memory
-      const Vector6d corrected = e - c.periodic(w.phase(t), phase_view);
-      worst = std::max(worst, (corrected - camera(t)).cwiseAbs().maxCoeff());
-    }
-    return worst;
-  };
-  const double plain = worst_error(0.0, 1.0);
-  const double robust = worst_error(0.03, 1.0);
+  auto camera = [&](double t) -> Vector6d { return approach_scale * approach * std::exp(-t / 1.5) + w.camera(t); };
+  BreathingCompensator c(p);
+  std::mt19937 rng(11);
+  std::normal_distribution<double> noise(0.0, 0.001);
+  const double phase_view = 2.1;
+  double worst = 0;
+  for (double t = 0; t < periods * w.period; t += 1.0 / 15.0) {
+    Vector6d e = camera(t) + w.breathing(w.phase(t)) - w.breathing(phase_view);
+    for (int i = 0; i < 6; ++i) e(i) += noise(rng);
+    c.add(t, w.phase(t), w.period, e);
+    if (t < 1.5 * w.period) continue;
+    EXPECT_TRUE(c.ready()) << "t = " << t;
+    const Vector6d corrected = e - c.periodic(w.phase(t), phase_view);
+    worst = std::max(worst, (corrected - camera(t)).cwiseAbs().maxCoeff());
+  }
+  return worst;
+}
+
+BreathingCompensationParams fitWith(double robust_scale, double approach_decay_periods, int harmonics = 2) {
+  BreathingCompensationParams p;
+  p.robust_scale = robust_scale;
+  p.approach_decay_periods = approach_decay_periods;
+  p.harmonics = harmonics;
+  return p;
+}
+
+// Unweighted, the approach dominates the fit's memory and leaks into the harmonics; with the Cauchy weights
+// (BreathingCompensationParams::robust_scale) the harmonics stay the breathing's (docs/method.md
+// §respiratory-compensation). The approach regressor is off here: the weights alone.
+TEST(BreathingCompensator, RobustWeightsKeepTheApproachOutOfTheHarmonics) {
+  const double plain = worstDeviationAfterAnApproach(fitWith(0.0, 0.0), 1.0);
+  const double robust = worstDeviationAfterAnApproach(fitWith(0.03, 0.0), 1.0);
   // The weights also weigh the breathing's own peaks (e_vz ±0.03) less, which could bias its fit: checked without an approach.
-  const double plain_no_approach = worst_error(0.0, 0.0);
-  const double robust_no_approach = worst_error(0.03, 0.0);
+  const double plain_no_approach = worstDeviationAfterAnApproach(fitWith(0.0, 0.0), 0.0);
+  const double robust_no_approach = worstDeviationAfterAnApproach(fitWith(0.03, 0.0), 0.0);
   std::printf("worst deviation of the corrected error from the camera's: with the approach plain %.4f, robust %.4f; "
               "without it plain %.4f, robust %.4f\n", plain, robust, plain_no_approach, robust_no_approach);
   EXPECT_GT(plain, 0.01) << "the approach leaks into the unweighted fit's harmonics";
@@ -114,39 +125,16 @@ TEST(BreathingCompensator, RobustWeightsKeepTheApproachOutOfTheHarmonics) {
 
 // The same approach, described by the approach regressor (BreathingCompensationParams::approach_decay_periods)
 // instead of being weighed down: the fit then has a shape for it and the harmonics keep the breathing's. The
-// approach's time constant here is 0.3 periods; the regressor is run at that, at twice it (the default's
-// mismatch to a real approach is unknown) and with three harmonics (the most regressors there can be). Noise
-// seed 11. A long goal (40 periods) checks that the fit stays conditioned once the term has decayed to nothing.
+// regressor is run at the approach's own 0.3 periods, at twice it (the default's 0.6: a real approach's shape is
+// not exactly this one) and with three harmonics (the most regressors there can be). A long goal (40 periods)
+// checks that the fit stays conditioned once the term has decayed to nothing.
 TEST(BreathingCompensator, ApproachRegressorKeepsTheApproachOutOfTheHarmonics) {
-  const Synthetic w;
-  const Vector6d approach = (Vector6d() << 0.15, -0.1, 0.12, 0.05, 0.06, -0.04).finished();
-  auto worst_error = [&](double decay_periods, double approach_scale, int harmonics, double periods) {
-    auto camera = [&](double t) -> Vector6d { return approach_scale * approach * std::exp(-t / 1.5) + w.camera(t); };
-    BreathingCompensationParams p;
-    p.approach_decay_periods = decay_periods;
-    p.harmonics = harmonics;
-    BreathingCompensator c(p);
-    std::mt19937 rng(11);
-    std::normal_distribution<double> noise(0.0, 0.001);
-    const double phase_view = 2.1;
-    double worst = 0;
-    for (double t = 0; t < periods * w.period; t += 1.0 / 15.0) {
-      Vector6d e = camera(t) + w.breathing(w.phase(t)) - w.breathing(phase_view);
-      for (int i = 0; i < 6; ++i) e(i) += noise(rng);
-      c.add(t, w.phase(t), w.period, e);
-      if (t < 1.5 * w.period) continue;
-      EXPECT_TRUE(c.ready()) << "t = " << t;
-      const Vector6d corrected = e - c.periodic(w.phase(t), phase_view);
-      worst = std::max(worst, (corrected - camera(t)).cwiseAbs().maxCoeff());
-    }
-    return worst;
-  };
-  const double plain = worst_error(0.0, 1.0, 2, 3);
-  const double matched = worst_error(0.3, 1.0, 2, 3);
-  const double mismatched = worst_error(0.6, 1.0, 2, 3);
-  const double three_harmonics = worst_error(0.6, 1.0, 3, 3);
-  const double no_approach = worst_error(0.6, 0.0, 2, 3);
-  const double long_goal = worst_error(0.6, 1.0, 2, 40);
+  const double plain = worstDeviationAfterAnApproach(fitWith(0.0, 0.0), 1.0);
+  const double matched = worstDeviationAfterAnApproach(fitWith(0.0, 0.3), 1.0);
+  const double mismatched = worstDeviationAfterAnApproach(fitWith(0.0, 0.6), 1.0);
+  const double three_harmonics = worstDeviationAfterAnApproach(fitWith(0.0, 0.6, 3), 1.0);
+  const double no_approach = worstDeviationAfterAnApproach(fitWith(0.0, 0.6), 0.0);
+  const double long_goal = worstDeviationAfterAnApproach(fitWith(0.0, 0.6), 1.0, 40);
   std::printf("worst deviation of the corrected error from the camera's: plain %.4f; approach term at 0.3 T %.4f, "
               "0.6 T %.4f, 0.6 T with 3 harmonics %.4f; no approach %.4f; 40 periods %.4f\n",
               plain, matched, mismatched, three_harmonics, no_approach, long_goal);
@@ -156,6 +144,7 @@ TEST(BreathingCompensator, ApproachRegressorKeepsTheApproachOutOfTheHarmonics) {
   EXPECT_LT(three_harmonics, 0.6 * plain);
   EXPECT_LT(no_approach, 0.006) << "without an approach the extra term costs the breathing's fit nothing";
   EXPECT_LT(long_goal, 0.6 * plain) << "the fit stays conditioned and right long after the term has decayed";
+  EXPECT_EQ(BreathingCompensationParams{}.approach_decay_periods, 0.6) << "the default (docs/method.md)";
 }
 
 TEST(BreathingCompensator, ClampsTheCorrectionAndIgnoresBadOrOutOfOrderSamples) {
