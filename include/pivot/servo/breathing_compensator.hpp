@@ -35,10 +35,8 @@ struct BreathingCompensationParams {
   /// Approach regressor (ventilator periods; 0 = off): a term exp(−(t − t₀)/(a T)) beside the bias and drift, so
   /// the fit has a shape for the camera's approach to the view, whose error decays within a breath or two of
   /// the goal's start and would otherwise leak into the harmonics (docs/method.md §respiratory-compensation).
-  /// It describes the camera's own error: the correction is still the harmonics alone. 0.6: the closed loop's
-  /// approach, measured (the rotation error's decay over the last view: 0.6–1.3 T, median 0.7–0.9 T), and of
-  /// 0.6 and 0.9 the one with the smaller tip error at the view's phase over 100 realistic trials (p95 0.22
-  /// against 0.27 mm; 86 and 87 in the gate at ≤ 1.0 px, 82 without the term).
+  /// It describes the camera's own error: the correction is still the harmonics alone. 0.6: within the closed
+  /// loop's measured approach (`scripts/approach-decay`), chosen over 0.9 by realistic trials (docs/method.md).
   double approach_decay_periods = 0.6;
   /// The correction is applied once the fit has seen frames over this many ventilator periods.
   double min_fit_periods = 1.0;
