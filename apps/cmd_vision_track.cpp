@@ -145,6 +145,8 @@ int runTrack(const TrackOptions& options) {
       }
     }
 #endif
+    // the servo's MPD in the target's processed pixels (docs/method.md §mpd): the two crops may differ
+    const double mpd_px = ok ? vision::servoMpdPx(h, K_live, K_target, target.size()) : -1.0;
     const double ms = threadCpuMs() - cpu0;
     times_ms.push_back(ms);
     ++frames;
@@ -152,7 +154,7 @@ int runTrack(const TrackOptions& options) {
     line["ok"] = ok;
     line["status"] = status;
     line["inliers"] = h.inliers;
-    line["mpd_px"] = ok ? nlohmann::json(h.servo_mpd_px) : nlohmann::json(nullptr);
+    line["mpd_px"] = ok ? nlohmann::json(mpd_px) : nlohmann::json(nullptr);
     line["paper_mpd_px"] = ok ? nlohmann::json(h.mpd_px) : nlohmann::json(nullptr);
     line["e_v"] = e_v;
     line["e_w"] = e_w;
@@ -163,11 +165,10 @@ int runTrack(const TrackOptions& options) {
       std::cout << line.dump() << "\n";
     } else {
       std::printf("frame %4d t %7.3f s  %-18s inliers %4d  MPD %7.3f px (paper %7.3f)  %s  %6.2f ms\n", frames - 1, t,
-                  status.c_str(), h.inliers, ok ? h.servo_mpd_px : -1.0, ok ? h.mpd_px : -1.0,
+                  status.c_str(), h.inliers, mpd_px, ok ? h.mpd_px : -1.0,
                   h.tracked ? "tracked " : "detected", ms);
     }
   }
-  (void)K_target;
   nlohmann::json summary;
   summary["frames"] = frames;
   summary["ok"] = ok_frames;

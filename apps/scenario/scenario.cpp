@@ -538,7 +538,7 @@ class Runner {
       vision::ProcessedFrame processed;
       if (preprocessor.process(frame.image, processed) != vision::PreprocessStatus::Ok) continue;
       const vision::HomographyResult h = tracker.update(processed.image);
-      if (h.ok()) mpd.push_back(h.servo_mpd_px);
+      if (h.ok()) mpd.push_back(vision::servoMpdPx(h, processed.K, goal.K, goal.image.size()));
     }
     return mpd;
   }

@@ -537,7 +537,8 @@ FrameAnalysis ServoSession::analyseFrame(const Frame& frame, const AnalysisTarge
   a.valid = a.processed_ok && h.ok() &&
             control::homographyTaskError(h.G, K, K_target, e_t) == control::TaskStatus::Ok && e_t.allFinite();
   a.inliers = a.processed_ok ? h.inliers : 0;
-  a.mpd_px = h.servo_mpd_px;  // the servo's MPD: refined G over the grid (docs/method.md §mpd)
+  // the servo's MPD: refined G over the grid, in the target's processed pixels (docs/method.md §mpd)
+  a.mpd_px = h.ok() ? vision::servoMpdPx(h, K, K_target, target_image.size()) : h.servo_mpd_px;
   a.paper_mpd_px = h.ok() ? h.mpd_px : -1.0;  // the paper's, reported
   a.task_error = e_t;
   return a;

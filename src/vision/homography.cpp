@@ -311,6 +311,20 @@ double gridDisplacement(const Eigen::Matrix3d& G, cv::Size size) {
   return sum / (nx * ny);
 }
 
+Eigen::Matrix3d inTargetPixels(const Eigen::Matrix3d& G, const Eigen::Matrix3d& K_live, const Eigen::Matrix3d& K_target) {
+  if (!K_live.allFinite() || !K_target.allFinite() || !G.allFinite()) return G;
+  const double det = K_live.determinant();
+  if (!(std::abs(det) > 1e-12)) return G;
+  Eigen::Matrix3d out = K_target * K_live.inverse() * G;
+  if (!(std::abs(out(2, 2)) > 1e-12) || !out.allFinite()) return G;
+  return out / out(2, 2);
+}
+
+double servoMpdPx(const HomographyResult& h, const Eigen::Matrix3d& K_live, const Eigen::Matrix3d& K_target, cv::Size size) {
+  if (!h.ok()) return -1.0;
+  return gridDisplacement(inTargetPixels(h.G, K_live, K_target), size);
+}
+
 double cornerDistance(const Eigen::Matrix3d& A, const Eigen::Matrix3d& B, cv::Size size) {
   const double w = size.width, h = size.height;
   double sum = 0.0;

@@ -1,5 +1,6 @@
 // Verified homographies, direct refinement and target tracking on the shared real images
 // (docs/method.md §homography-verification, §direct-refinement, §target-tracking).
+#include <pivot/vision/crop.hpp>
 #include <pivot/vision/direct_alignment.hpp>
 #include <pivot/vision/homography.hpp>
 #include <pivot/vision/target_tracker.hpp>
@@ -344,4 +345,41 @@ TEST(TargetTracker, RejectsAJumpInconsistentWithThePreviousFrame) {
   EXPECT_EQ(tracker.update(cv::Mat(100, 100, CV_8UC3, cv::Scalar::all(0))).status, pv::HomographyStatus::InvalidImage);
   pv::TargetTracker empty;
   EXPECT_EQ(empty.update(target).status, pv::HomographyStatus::NoTarget);
+}
+
+TEST(ServoMpd, DoesNotCountTheDifferenceOfTheTwoCrops) {
+  // docs/method.md §mpd: each processed image is its own crop of the undistorted frame, and the crop follows
+  // the field-of-view circle frame by frame in whole pixels. The same clinical view cropped twice, the second
+  // crop one pixel lower and one pixel wider (each resized to 320 × 240, as the Preprocessor does): G between
+  // them is the crops' affine difference, which the servo's MPD in the live image's pixels reports as more
+  // than a pixel; expressed in the target's pixels (servoMpdPx, K′ of each crop) it is the view's: zero.
+  PIVOT_REQUIRE_DATA(path, "laparoscopy/laparoscopic_view.png");
+  const cv::Mat lap = cv::imread(path.string(), cv::IMREAD_COLOR);
+  ASSERT_FALSE(lap.empty());
+  Eigen::Matrix3d K;  // any intrinsics of the full frame: only the crops' difference matters
+  K << 700, 0, 480, 0, 700, 270, 0, 0, 1;
+  const cv::Size size(320, 240);
+  const cv::Rect crop_target(180, 60, 600, 450), crop_live(180, 61, 601, 450);
+  cv::Mat target, live;
+  cv::resize(lap(crop_target), target, size, 0, 0, cv::INTER_AREA);
+  cv::resize(lap(crop_live), live, size, 0, 0, cv::INTER_AREA);
+  const Eigen::Matrix3d K_target = pv::cropAndScaleIntrinsics(K, crop_target, size);
+  const Eigen::Matrix3d K_live = pv::cropAndScaleIntrinsics(K, crop_live, size);
+  pv::TargetTracker tracker;
+  ASSERT_TRUE(tracker.setTarget(target));
+  const pv::HomographyResult h = tracker.update(live);
+  ASSERT_TRUE(h.ok()) << pv::toString(h.status);
+  ASSERT_TRUE(h.refined);
+  const double mpd = pv::servoMpdPx(h, K_live, K_target, size);
+  std::printf("crops 1 px apart: servo MPD in the live image's pixels %.3f px, in the target's %.3f px\n",
+              h.servo_mpd_px, mpd);
+  EXPECT_GT(h.servo_mpd_px, 0.4);  // a 1 px shift of a 450 px crop is 0.53 px at 240 rows
+  EXPECT_LT(mpd, 0.1);
+  // and the identity when the crops coincide
+  const Eigen::Matrix3d same = pv::inTargetPixels(Eigen::Matrix3d::Identity(), K_target, K_target);
+  EXPECT_LT((same - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff(), 1e-12);
+  // the crops' affine difference itself maps to the identity
+  const Eigen::Matrix3d crops = K_live * K_target.inverse();
+  EXPECT_LT((pv::inTargetPixels(crops, K_live, K_target) - Eigen::Matrix3d::Identity()).cwiseAbs().maxCoeff(), 1e-12);
+  EXPECT_DOUBLE_EQ(pv::servoMpdPx(pv::HomographyResult{}, K_live, K_target, size), -1.0);
 }

@@ -83,6 +83,18 @@ struct HomographyResult {
 /// Mean displacement ‖G x − x‖ over a 16 × 12 grid of cell centres of an image of @p size (pixels); the
 /// servo's MPD (docs/method.md §mpd). Large for a non-finite G.
 double gridDisplacement(const Eigen::Matrix3d& G, cv::Size size);
+/// G (target processed pixels → live processed pixels) re-expressed in the target's processed pixels:
+/// K_target K_live⁻¹ G, normalised to G(2,2) = 1 (docs/method.md §mpd). Each processed image is its own crop
+/// and rescale of the undistorted frame (K′ = A K_u, A affine), and the crop follows the field-of-view circle
+/// frame by frame in whole pixels; without this, a one-pixel change of the crop shows in G as a shift of
+/// (output size / crop size) px although the view has not changed. Identity for the same view whatever the crops.
+/// Returns G unchanged if either K is not invertible or not finite.
+Eigen::Matrix3d inTargetPixels(const Eigen::Matrix3d& G, const Eigen::Matrix3d& K_live, const Eigen::Matrix3d& K_target);
+/// The servo's MPD of @p h (docs/method.md §mpd) between a live image processed with K′ @p K_live and the target
+/// processed with @p K_target, both of @p size: gridDisplacement(inTargetPixels(h.G, K_live, K_target), size).
+/// HomographyResult::servo_mpd_px is the same in the live image's own pixels, which includes the two crops'
+/// difference. -1 when @p h is not ok.
+double servoMpdPx(const HomographyResult& h, const Eigen::Matrix3d& K_live, const Eigen::Matrix3d& K_target, cv::Size size);
 /// Mean distance between the images of the four corners of @p size under A and B (pixels).
 double cornerDistance(const Eigen::Matrix3d& A, const Eigen::Matrix3d& B, cv::Size size);
 /// Condition number of G expressed in coordinates centred on the image and scaled by its half diagonal.
