@@ -180,6 +180,9 @@ struct World {
   /// Frames in flight in every trial's runtime (scenario::visionPipelineDepth); 1 in records made before
   /// summary.json kept it, which ran one frame at a time.
   int vision_pipeline_depth = 1;
+  /// The servo MPD's frame (evaluation::kServoMpdFrame); evaluation::kLegacyServoMpdFrame in records made before
+  /// summary.json kept it, whose MPDs counted the two crops' difference.
+  std::string servo_mpd_frame = evaluation::kLegacyServoMpdFrame;
   /// The first setting in which this and @p other differ: {what, this one's, the other's}; none when the same.
   std::optional<std::array<std::string, 3>> difference(const World& other) const {
     const auto onOff = [](bool b) { return std::string(b ? "on" : "off"); };
@@ -198,6 +201,9 @@ struct World {
     if (vision_pipeline_depth != other.vision_pipeline_depth) {
       return std::array<std::string, 3>{"frames in flight (vision pipeline)", std::to_string(vision_pipeline_depth),
                                         std::to_string(other.vision_pipeline_depth)};
+    }
+    if (servo_mpd_frame != other.servo_mpd_frame) {
+      return std::array<std::string, 3>{"the servo's MPD in", servo_mpd_frame, other.servo_mpd_frame};
     }
     if (!servo_params.empty() && !other.servo_params.empty() && servo_params != other.servo_params) {
       const auto [mine, theirs] = firstDifferentLine(servo_params, other.servo_params);
@@ -246,7 +252,7 @@ World worldOf(const fs::path& summary, const std::string& context) {
   return {s.value("conditions", std::string("?")), s.value("trocar_following", false),
           s.value("breathing_compensation", false), s.value("overrides", nlohmann::json::array()).dump(),
           s.value("servo_overrides", nlohmann::json::array()).dump(), s.value("servo_params", std::string()),
-          s.value("vision_pipeline_depth", 1)};
+          s.value("vision_pipeline_depth", 1), s.value("servo_mpd_frame", std::string(evaluation::kLegacyServoMpdFrame))};
 }
 
 using TrialKey = std::pair<std::string, std::uint64_t>;  // (scenario, seed): one trial
@@ -262,7 +268,8 @@ std::vector<evaluation::Trial> resumedTrials(const EvaluateOptions& o, const std
   if (!fs::exists(summary)) throw std::runtime_error("--resume: " + csv.string() + " has no summary.json beside it");
   const World earlier_world = worldOf(summary, "--resume");
   const World now{o.conditions, o.trocar_following, o.breathing_compensation, nlohmann::json(o.overrides).dump(),
-                  nlohmann::json(o.servo_overrides).dump(), servo_params_yaml, pipelineDepthOf(o)};
+                  nlohmann::json(o.servo_overrides).dump(), servo_params_yaml, pipelineDepthOf(o),
+                  evaluation::kServoMpdFrame};
   if (const auto d = earlier_world.difference(now)) {
     throw std::runtime_error("--resume: " + out.string() + " was run with " + (*d)[0] + " " + (*d)[1] + ", this run has " +
                              (*d)[2] + ": use another --out");
@@ -527,6 +534,7 @@ int runPool(const PoolOptions& o) {
   setup.servo_overrides = nlohmann::json::parse(world->servo_overrides).get<std::vector<std::string>>();
   setup.servo_params_yaml = world->servo_params;
   setup.vision_pipeline_depth = world->vision_pipeline_depth;
+  setup.servo_mpd_frame = world->servo_mpd_frame;
   setup.pooled_from = o.runs;
   std::vector<evaluation::Trial> pooled = evaluation::poolTrials(runs, setup.duplicates_dropped);
   for (evaluation::Trial& t : pooled) {

@@ -256,6 +256,7 @@ std::string summaryJson(const std::vector<Trial>& trials, const EvaluationSetup&
                       {"servo_overrides", setup.servo_overrides},
                       {"servo_params", setup.servo_params_yaml},
                       {"vision_pipeline_depth", setup.vision_pipeline_depth},
+                      {"servo_mpd_frame", setup.servo_mpd_frame},
                       {"command", setup.command_line},
                       {"wall_time_s", setup.wall_time_s},
                       {"resumed_trials", setup.resumed_trials},

@@ -44,6 +44,12 @@ struct Trial {
   std::map<std::string, double> metrics;  ///< flattened metrics.json (empty when the child wrote none)
 };
 
+/// The frame of the servo's MPD in this build's trials (summary.json `servo_mpd_frame`; docs/method.md §mpd): the
+/// target's processed pixels. Records without the key were made before, when the MPD was in the live image's own
+/// pixels and counted the two crops' difference (kLegacyServoMpdFrame); their MPDs do not pool with these.
+inline constexpr const char* kServoMpdFrame = "target_pixels";
+inline constexpr const char* kLegacyServoMpdFrame = "live_pixels";
+
 /// What was run, for the outputs' headers.
 struct EvaluationSetup {
   std::string conditions = "realistic";
@@ -60,6 +66,7 @@ struct EvaluationSetup {
   std::string servo_params_yaml;
   /// Frames in flight in every trial's runtime (scenario::visionPipelineDepth; 1 in records made before it was kept).
   int vision_pipeline_depth = 1;
+  std::string servo_mpd_frame = kServoMpdFrame;  ///< kServoMpdFrame, or a pooled record's own
   std::string command_line;    ///< how evaluate was called
   double wall_time_s = 0.0;    ///< this run of the evaluation
   int resumed_trials = 0;      ///< trials taken over from an earlier run of the same folder (--resume)

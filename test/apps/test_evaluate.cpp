@@ -124,6 +124,19 @@ TEST(Evaluate, TwoTrialsOfTheShortestScenarioWriteEveryOutput) {
     EXPECT_NE(every_frame.output.find("was run with frames in flight (vision pipeline) 3, this run has 1"), std::string::npos)
         << every_frame.output;
     EXPECT_EQ(read(dir / "trials.csv"), csv);
+    // A record made before summary.json kept the servo MPD's frame measured it in the live image's pixels
+    // (docs/method.md §mpd): another world.
+    nlohmann::json live_pixels = nlohmann::json::parse(kept);
+    EXPECT_EQ(live_pixels["servo_mpd_frame"], "target_pixels");
+    live_pixels.erase("servo_mpd_frame");
+    std::ofstream(dir / "summary.json") << live_pixels.dump(2);
+    const CliRun legacy_mpd = pivot(again + " --conditions ideal");
+    EXPECT_EQ(legacy_mpd.exit_code, 1);
+    EXPECT_NE(legacy_mpd.output.find("was run with the servo's MPD in live_pixels, this run has target_pixels"),
+              std::string::npos)
+        << legacy_mpd.output;
+    EXPECT_EQ(read(dir / "trials.csv"), csv);
+    std::ofstream(dir / "summary.json") << pipelined.dump(2);
     const CliRun every_frame_too = pivot(again + " --conditions ideal --vision-pipeline 0");  // 0 = ⌈2⌉ + 1 = 3
     EXPECT_EQ(every_frame_too.exit_code, r.exit_code) << every_frame_too.output;
     EXPECT_NE(every_frame_too.output.find("resuming: 2 of 2 trials already done"), std::string::npos) << every_frame_too.output;
