@@ -41,7 +41,7 @@ TEST(Evaluate, TwoTrialsOfTheShortestScenarioWriteEveryOutput) {
   const CliRun r = pivot("evaluate --trials 2 --jobs 2 --scenarios any-to-any --seed0 3 --conditions ideal --out '" + dir.string() + "'");
   std::fprintf(stderr, "%s", r.output.c_str());
   ASSERT_TRUE(r.exit_code == 0 || r.exit_code == 2) << r.output;
-  EXPECT_NE(r.output.find("ETA"), std::string::npos);  // progress
+  EXPECT_NE(r.output.find("ETA"), std::string::npos);
   const nlohmann::json summary = nlohmann::json::parse(read(dir / "summary.json"));
   EXPECT_EQ(summary["conditions"], "ideal");
   EXPECT_EQ(summary["trocar_following"], false);
@@ -77,26 +77,23 @@ TEST(Evaluate, TwoTrialsOfTheShortestScenarioWriteEveryOutput) {
 
   // --resume with nothing left to run keeps every trial as it was; another world is refused, nothing lost.
   const std::string again = "evaluate --trials 2 --jobs 2 --scenarios any-to-any --seed0 3 --resume --out '" + dir.string() + "'";
+  // Another world: refused (exit 1) with the first difference named, trials.csv untouched.
+  const auto expectRefused = [&](const std::string& args, const std::string& message) {
+    const CliRun run = pivot(again + args);
+    EXPECT_EQ(run.exit_code, 1) << args;
+    EXPECT_NE(run.output.find(message), std::string::npos) << run.output;
+    EXPECT_EQ(read(dir / "trials.csv"), csv) << args;
+  };
   const CliRun resumed = pivot(again + " --conditions ideal");
   EXPECT_EQ(resumed.exit_code, r.exit_code) << resumed.output;
   EXPECT_NE(resumed.output.find("resuming: 2 of 2 trials already done"), std::string::npos) << resumed.output;
   EXPECT_EQ(read(dir / "trials.csv"), csv);
   EXPECT_EQ(nlohmann::json::parse(read(dir / "summary.json"))["resumed_trials"], 2);
-  const CliRun other = pivot(again + " --conditions realistic");
-  EXPECT_EQ(other.exit_code, 1);
-  EXPECT_NE(other.output.find("was run with conditions ideal, this run has realistic"), std::string::npos) << other.output;
-  EXPECT_EQ(read(dir / "trials.csv"), csv);
-  const CliRun compensated = pivot(again + " --conditions ideal --breathing-compensation");
-  EXPECT_EQ(compensated.exit_code, 1);
-  EXPECT_NE(compensated.output.find("was run with breathing compensation off, this run has on"), std::string::npos)
-      << compensated.output;
-  EXPECT_EQ(read(dir / "trials.csv"), csv);
-  const CliRun tuned = pivot(again + " --conditions ideal --servo-set trocar_follower.dead_band_n=0.1");
-  EXPECT_EQ(tuned.exit_code, 1);
-  EXPECT_NE(tuned.output.find("was run with servo overrides [], this run has [\"trocar_follower.dead_band_n=0.1\"]"),
-            std::string::npos)
-      << tuned.output;
-  EXPECT_EQ(read(dir / "trials.csv"), csv);
+  expectRefused(" --conditions realistic", "was run with conditions ideal, this run has realistic");
+  expectRefused(" --conditions ideal --breathing-compensation",
+                "was run with breathing compensation off, this run has on");
+  expectRefused(" --conditions ideal --servo-set trocar_follower.dead_band_n=0.1",
+                "was run with servo overrides [], this run has [\"trocar_follower.dead_band_n=0.1\"]");
   // A record whose effective parameters differ (a default changed between builds) is refused by the first that
   // differs; one made before summary.json kept them is resumed with a warning.
   {
@@ -106,36 +103,23 @@ TEST(Evaluate, TwoTrialsOfTheShortestScenarioWriteEveryOutput) {
     changed.replace(changed.find("  dead_band_n: 0.15\n"), 20, "  dead_band_n: 0\n");
     edited["servo_params"] = changed;
     std::ofstream(dir / "summary.json") << edited.dump(2);
-    const CliRun stale = pivot(again + " --conditions ideal");
-    EXPECT_EQ(stale.exit_code, 1);
-    EXPECT_NE(stale.output.find("was run with servo parameters `trocar_follower.dead_band_n: 0`, this run has "
-                                "`trocar_follower.dead_band_n: 0.15`"),
-              std::string::npos)
-        << stale.output;
-    EXPECT_EQ(read(dir / "trials.csv"), csv);
+    expectRefused(" --conditions ideal",
+                  "was run with servo parameters `trocar_follower.dead_band_n: 0`, this run has "
+                  "`trocar_follower.dead_band_n: 0.15`");
     // One whose trials analysed every frame (three in flight) is another world too; a record made before
     // summary.json kept the frames in flight has no key, and ran one at a time: this run's default.
     nlohmann::json pipelined = nlohmann::json::parse(kept);
     EXPECT_EQ(pipelined["vision_pipeline_depth"], 1);
     pipelined["vision_pipeline_depth"] = 3;
     std::ofstream(dir / "summary.json") << pipelined.dump(2);
-    const CliRun every_frame = pivot(again + " --conditions ideal");
-    EXPECT_EQ(every_frame.exit_code, 1);
-    EXPECT_NE(every_frame.output.find("was run with frames in flight (vision pipeline) 3, this run has 1"), std::string::npos)
-        << every_frame.output;
-    EXPECT_EQ(read(dir / "trials.csv"), csv);
+    expectRefused(" --conditions ideal", "was run with frames in flight (vision pipeline) 3, this run has 1");
     // A record made before summary.json kept the servo MPD's frame measured it in the live image's pixels
     // (docs/method.md §mpd): another world.
     nlohmann::json live_pixels = nlohmann::json::parse(kept);
     EXPECT_EQ(live_pixels["servo_mpd_frame"], "target_pixels");
     live_pixels.erase("servo_mpd_frame");
     std::ofstream(dir / "summary.json") << live_pixels.dump(2);
-    const CliRun legacy_mpd = pivot(again + " --conditions ideal");
-    EXPECT_EQ(legacy_mpd.exit_code, 1);
-    EXPECT_NE(legacy_mpd.output.find("was run with the servo's MPD in live_pixels, this run has target_pixels"),
-              std::string::npos)
-        << legacy_mpd.output;
-    EXPECT_EQ(read(dir / "trials.csv"), csv);
+    expectRefused(" --conditions ideal", "was run with the servo's MPD in live_pixels, this run has target_pixels");
     std::ofstream(dir / "summary.json") << pipelined.dump(2);
     const CliRun every_frame_too = pivot(again + " --conditions ideal --vision-pipeline 0");  // 0 = ⌈2⌉ + 1 = 3
     EXPECT_EQ(every_frame_too.exit_code, r.exit_code) << every_frame_too.output;
